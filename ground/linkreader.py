@@ -18,6 +18,11 @@ waited, and the largest backlog, are counted (:class:`ReaderStats`).
 Replay equivalence: nothing is dropped between the raw log and the station, in order.
 :meth:`stop` ends the thread and hands back what it read but the station did not take yet,
 so a stopping run processes every chunk its raw log holds.
+
+The end of a sender: once the sender is known to have ended (``chutewind fly`` sees the
+sonde exit), :meth:`drained_since` tells the station when everything it sent was read and
+taken: a read that found the link empty *began* after the sender ended, and the queue is
+empty. (An empty read that began before could have ended just before the last bytes came.)
 """
 
 from __future__ import annotations
@@ -40,6 +45,9 @@ from protocol.links.base import Chunk, Link
 #: with this threshold 1.1 ms, as read in the station's loop (same run).
 BATCH_S = 0.002
 BEHIND_CHUNKS = 64
+#: Longest single read of the link (s): how soon the thread notices a stop, and how soon
+#: after a sender ended a read begins that finds the link empty (:meth:`drained_since`).
+READ_SLICE_S = 0.05
 #: Default bound of what was read but not processed yet.
 MAX_QUEUED_BYTES = 16 * 1024 * 1024
 MAX_QUEUED_CHUNKS = 100_000
@@ -90,6 +98,8 @@ class LinkReader:
         self._stopping = False
         self._ended = False
         self._error: BaseException | None = None
+        #: monotonic time at which the latest read that returned nothing began
+        self._empty_read_t = -float("inf")
         self._thread = threading.Thread(target=self._run, name=f"read {link.name}",
                                         daemon=True)
 
@@ -106,7 +116,12 @@ class LinkReader:
     def _run(self) -> None:
         try:
             while not self._stopping and not self.link.eof:
-                chunks = self.link.read(self.read_timeout_s)
+                t_read = time.monotonic()
+                chunks = self.link.read(min(self.read_timeout_s, READ_SLICE_S))
+                if not chunks:
+                    with self._cond:
+                        self._empty_read_t = t_read
+                        self._cond.notify_all()
                 behind = False
                 for chunk in chunks:
                     if self.on_chunk is not None:
@@ -157,6 +172,13 @@ class LinkReader:
             err, self._error = self._error, None
             raise err
         return out
+
+    def drained_since(self, t_mono_s: float) -> bool:
+        """Whether everything the link held at ``t_mono_s`` (``time.monotonic()``) was read
+        and taken: a read that began then or later found it empty (or the thread ended) and
+        nothing is queued (module docstring)."""
+        with self._cond:
+            return not self._queue and (self._empty_read_t >= t_mono_s or self._ended)
 
     def _drain(self) -> list[Chunk]:
         out = list(self._queue)

@@ -16,7 +16,10 @@ the pure station does not do:
 
 Stop conditions: the end of a file source; :meth:`Session.request_stop` (the CLI calls it on
 Ctrl-C / SIGTERM); with ``exit_on_landing``, when at least one sonde has landed, every released
-sonde has, and ``quiet_s`` seconds of the link clock passed since the last landing or release.
+sonde has, and ``quiet_s`` seconds of the link clock passed since the last landing or release;
+after :meth:`Session.end_of_data` (the sender has ended: ``chutewind fly`` closes the station's
+stdin when the sonde exits), once everything the link held then was read and processed -
+``stopped_by`` is then ``all_landed`` when every released sonde landed, else ``end_of_data``.
 
 Latency: for every chunk that produced a wind estimate, the time from the chunk's receipt
 (its ``rx_time_s`` on the link clock) to the end of its processing (``latency_s``, live links
@@ -219,6 +222,7 @@ class Session:
         self.threaded_reader = threaded_reader
         self.result = RunResult()
         self._stop = False
+        self._data_end_t: float | None = None
         self._rawlog: RawLogWriter | None = None
         self._fixes: FixesCsvWriter | None = None
         self._dirty = False
@@ -234,6 +238,20 @@ class Session:
     def request_stop(self) -> None:
         """Stop after the chunk being processed (safe to call from a signal handler)."""
         self._stop = True
+
+    def end_of_data(self) -> None:
+        """The sender has ended: stop once what the link holds now was read and processed
+        (module docstring; safe to call from any thread)."""
+        if self._data_end_t is None:
+            self._data_end_t = time.monotonic()
+
+    def _data_ended(self, reader: LinkReader | None, read_t: float, chunks: list) -> bool:
+        end_t = self._data_end_t
+        if end_t is None:
+            return False
+        if reader is not None:
+            return reader.drained_since(end_t)
+        return not chunks and read_t >= end_t
 
     def open_outputs(self) -> None:
         """Create folders, the raw log (before the first byte is read) and the fixes CSV."""
@@ -271,6 +289,7 @@ class Session:
         self.reader = reader
         try:
             while not self._stop:
+                read_t = time.monotonic()
                 if reader is not None:
                     chunks = reader.take(self.read_timeout_s)
                 else:
@@ -296,6 +315,10 @@ class Session:
                     break
                 if self.exit_on_landing and self._all_landed():
                     res.stopped_by = "all_landed"
+                    break
+                if self._data_ended(reader, read_t, chunks):
+                    res.stopped_by = "all_landed" if self._all_landed(quiet_s=0.0) \
+                        else "end_of_data"
                     break
             else:
                 res.stopped_by = "interrupted"
@@ -337,13 +360,14 @@ class Session:
                 if self.live:
                     res.latency_s.append(self.link_clock.now() - chunk.rx_time_s)
 
-    def _all_landed(self) -> bool:
+    def _all_landed(self, quiet_s: float | None = None) -> bool:
         sondes = self.station.sondes.values()
         released = [s for s in sondes if s.track.release is not None]
         if not released or any(s.track.landing is None for s in released):
             return False
         last = self._last_change_rx
-        return last is None or self.link_clock.now() - last >= self.quiet_s
+        quiet = self.quiet_s if quiet_s is None else quiet_s
+        return last is None or self.link_clock.now() - last >= quiet
 
     # --- products --------------------------------------------------------------------------
     def summary(self) -> dict[str, Any]:
@@ -449,17 +473,4 @@ class Session:
             log.warning("closing %s: %s", self.link.name, exc)
         if errors:
             raise GroundError("; ".join(errors))
-
-
-def default_flight_dir(root: str | os.PathLike = "flights", now_unix: float | None = None
-                       ) -> Path:
-    """``flights/<UTC timestamp>/`` (``20261207T153012Z``), made unique with a suffix."""
-    t = time.time() if now_unix is None else now_unix
-    stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime(t))
-    base = Path(root) / stamp
-    p, k = base, 1
-    while p.exists():
-        k += 1
-        p = base.with_name(f"{stamp}-{k}")
-    return p
 

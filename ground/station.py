@@ -29,6 +29,7 @@ them.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import logging
 import math
 from collections import Counter, deque
@@ -60,6 +61,22 @@ UPDATE_KINDS = ("sonde", "fix", "rejected", "no_fix", "estimate", "release", "la
 #: Events kept per sonde for the summary.
 MAX_EVENTS = 200
 
+
+
+@functools.lru_cache(maxsize=256)
+def _ecef_m(lat_deg: float, lon_deg: float, h_m: float) -> tuple[float, float, float]:
+    return pymap3d.geodetic2ecef(lat_deg, lon_deg, h_m)
+
+
+def geodetic2enu(lat_deg: float, lon_deg: float, h_m: float,
+                 ref: tuple[float, float, float]) -> tuple[float, float, float]:
+    """East, north, up (m) of a WGS84 point about ``ref`` (lat deg, lon deg, h m):
+    ``pymap3d.geodetic2enu``'s own steps (both points to ECEF, the difference rotated by
+    ``uvw2enu``) with the reference's ECEF computed once per reference - the same floats,
+    at half the cost (it ran twice per fix for every fix)."""
+    x1, y1, z1 = pymap3d.geodetic2ecef(lat_deg, lon_deg, h_m)
+    x2, y2, z2 = _ecef_m(*ref)
+    return pymap3d.uvw2enu(x1 - x2, y1 - y2, z1 - z2, ref[0], ref[1])
 
 @dataclass(frozen=True, slots=True)
 class Update:
@@ -317,7 +334,7 @@ class Station:
         if e.has_position and tr.reference is not None:
             ref = tr.reference
             h = e.alt_msl_m if e.alt_msl_m is not None else ref[2]
-            x, y, z = pymap3d.geodetic2enu(e.lat_deg, e.lon_deg, h, ref[0], ref[1], ref[2])
+            x, y, z = geodetic2enu(e.lat_deg, e.lon_deg, h, ref)
             enu = (float(x), float(y), float(z))
         out.append(Update("fix", s.id, rx, t, d.time_utc_s, epoch=e, enu_m=enu))
         if not was_released:
@@ -380,7 +397,7 @@ class Station:
                                       e.alt_msl_m if e.alt_msl_m is not None else 0.0)
             ref = s.filter_reference
             h = e.alt_msl_m if e.alt_msl_m is not None else ref[2]
-            x, y, _ = pymap3d.geodetic2enu(e.lat_deg, e.lon_deg, h, ref[0], ref[1], ref[2])
+            x, y, _ = geodetic2enu(e.lat_deg, e.lon_deg, h, ref)
             east, north = float(x), float(y)
         # the same inputs as ground.wind.batch.run_filter, so that a replay of the accepted
         # epochs through estimate_winds gives the same estimates

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from physics.atmosphere import atmosphere
+from physics.atmosphere import atmosphere, standard_table
 from physics.errors import PhysicsError
 from physics.units import KT_MS
 
@@ -31,7 +31,15 @@ A0_MS = 340.294
 
 
 def _state(alt_msl_m: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    atm = atmosphere(alt_msl_m)
+    """Static pressure (Pa) and speed of sound (m/s): from the shared 1 m table inside its
+    range (relative error about 1e-6: 1e-4 m/s of TAS; and no 0.4 s ambiance import for
+    the sonde's one release airspeed), else from ambiance."""
+    z = np.asarray(alt_msl_m, dtype=float)
+    tab = standard_table()
+    if z.size and np.all(np.isfinite(z)) and tab.alt_m[0] <= z.min() \
+            and z.max() <= tab.alt_m[-1]:
+        return tab.pressure_pa(z), tab.speed_of_sound_ms(z)
+    atm = atmosphere(z)
     return atm.pressure_pa, atm.speed_of_sound_ms
 
 

@@ -7,6 +7,13 @@ far too slow inside an integrator that calls it 10^5 times, so hot loops use
 :class:`AtmosphereTable`: the same values tabulated once on a 1 m grid and interpolated
 linearly (worst relative error in density about 1.3e-6 up to 39 km, see ``tests/physics``).
 
+Importing ambiance costs about 0.4 s (it imports scipy.optimize), which every start of
+``chutewind sonde`` and ``chutewind ground`` would pay for the shared table alone. So
+``tools/install.sh`` stores that table, as ambiance computed it, in :data:`TABLE_CACHE`
+(:func:`write_table_cache`); :func:`standard_table` loads it (10 ms) when it was written by the
+installed ambiance version for the same grid, and otherwise computes it. The cache is a copy,
+never a second model: ``tests/physics`` checks that it equals ambiance's values exactly.
+
 All functions are vectorised: scalars in give 0-d arrays out, arrays in give arrays of the same
 shape. Units are SI: kg/m^3, K, Pa, Pa s, m/s.
 """
@@ -14,6 +21,9 @@ shape. Units are SI: kg/m^3, K, Pa, Pa s, m/s.
 from __future__ import annotations
 
 import functools
+import os
+import zipfile
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
@@ -24,6 +34,9 @@ from physics.errors import PhysicsError
 #: Validity range of the ICAO standard atmosphere as implemented by ambiance (geometric, m).
 ALT_MIN_M = -5004.0
 ALT_MAX_M = 81020.0
+#: The default table as ambiance computed it, written by tools/install.sh (not in git).
+TABLE_CACHE = Path(__file__).with_name("_isa_table.npz")
+_QUANTITIES = ("density", "viscosity", "temperature", "pressure", "speed_of_sound")
 
 
 class Atmosphere(NamedTuple):
@@ -91,7 +104,7 @@ class AtmosphereTable:
     """
 
     def __init__(self, alt_min_m: float = -1000.0, alt_max_m: float = 40000.0,
-                 step_m: float = 1.0) -> None:
+                 step_m: float = 1.0, *, cache: str | os.PathLike | None = None) -> None:
         if not (ALT_MIN_M <= alt_min_m < alt_max_m <= ALT_MAX_M) or step_m <= 0:
             raise PhysicsError(
                 f"bad atmosphere table range {alt_min_m}..{alt_max_m} m step {step_m} m"
@@ -99,12 +112,13 @@ class AtmosphereTable:
         self.alt_min_m = float(alt_min_m)
         self.step_m = float(step_m)
         self.alt_m = np.arange(alt_min_m, alt_max_m + 0.5 * step_m, step_m)
-        atm = atmosphere(self.alt_m)
-        self._density = atm.density_kgm3
-        self._viscosity = atm.viscosity_pas
-        self._temperature = atm.temperature_k
-        self._pressure = atm.pressure_pa
-        self._sound = atm.speed_of_sound_ms
+        values, why = (None, "no cache") if cache is None else _load_cache(cache, self.alt_m)
+        #: where the values came from: "cache" or "ambiance (<why the cache was not used>)"
+        self.source = "cache" if values is not None else f"ambiance ({why})"
+        if values is None:
+            values = _ambiance_values(self.alt_m)
+        (self._density, self._viscosity, self._temperature, self._pressure,
+         self._sound) = (values[q] for q in _QUANTITIES)
         self._last = len(self.alt_m) - 2
 
     def _index(self, alt_msl_m: ArrayLike) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
@@ -159,10 +173,54 @@ class AtmosphereTable:
         return self._lookup(self._sound, alt_msl_m)
 
 
+def _ambiance_version() -> str:
+    from importlib.metadata import version
+
+    return version("ambiance")
+
+
+def _ambiance_values(alt_m: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
+    atm = atmosphere(alt_m)
+    return dict(zip(_QUANTITIES, (atm.density_kgm3, atm.viscosity_pas, atm.temperature_k,
+                                  atm.pressure_pa, atm.speed_of_sound_ms), strict=True))
+
+
+def _load_cache(path: str | os.PathLike, alt_m: NDArray[np.float64]
+                ) -> tuple[dict[str, NDArray[np.float64]] | None, str]:
+    """The cached values for grid ``alt_m``, or (None, why not)."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if str(z["ambiance_version"]) != _ambiance_version():
+                return None, f"cache written by ambiance {z['ambiance_version']}"
+            if not np.array_equal(z["alt_m"], alt_m):
+                return None, "cache holds another grid"
+            values = {q: np.array(z[q], dtype=np.float64) for q in _QUANTITIES}
+    except FileNotFoundError:
+        return None, "no cache"
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:  # unreadable, cut, not ours
+        return None, f"cache unreadable: {exc}"
+    if any(v.shape != alt_m.shape for v in values.values()):
+        return None, "cache arrays have the wrong shape"
+    return values, ""
+
+
+def write_table_cache(path: str | os.PathLike = TABLE_CACHE) -> Path:
+    """Compute the default table with ambiance and store it in ``path`` (atomically: a
+    temporary file renamed). Run by tools/install.sh; returns the path."""
+    table = AtmosphereTable()
+    out = Path(path)
+    tmp = out.with_name(out.name + ".tmp.npz")
+    np.savez(tmp, ambiance_version=np.array(_ambiance_version()), alt_m=table.alt_m,
+             **{q: table.linear_table(q)[0] for q in _QUANTITIES})
+    os.replace(tmp, out)
+    return out
+
+
 @functools.cache
 def standard_table() -> AtmosphereTable:
-    """The shared default table (-1 km to 40 km, 1 m), built on first use (about 0.1 s)."""
-    return AtmosphereTable()
+    """The shared default table (-1 km to 40 km, 1 m), built on first use: from
+    :data:`TABLE_CACHE` when tools/install.sh wrote it (10 ms), else by ambiance (0.4 s)."""
+    return AtmosphereTable(cache=TABLE_CACHE)
 
 
 def density_kgm3(alt_msl_m: ArrayLike) -> NDArray[np.float64]:

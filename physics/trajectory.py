@@ -242,8 +242,10 @@ class Trajectory:
 class _Kernel:
     """The per-step arithmetic on (3, K) state arrays for the K members still flying."""
 
-    def __init__(self, body: DescentBody, wind: WindField, atm: AtmosphereTable, n: int):
+    def __init__(self, body: DescentBody, wind: WindField, atm: AtmosphereTable, n: int,
+                 stiff_limit: float = STIFF_LIMIT):
         self.kz, self.kx, self.re_len = body.drag_factors(n)
+        self.stiff_limit = float(stiff_limit)
         self.atm = atm
         self.z0 = atm.alt_min_m
         self.inv_step = 1.0 / atm.step_m
@@ -318,8 +320,8 @@ class _Kernel:
         c = rho * s
         if c.size:
             stiff = float(c.max()) * self.k2max * h
-            if stiff > STIFF_LIMIT:
-                n_sub = math.ceil(stiff / STIFF_LIMIT)
+            if stiff > self.stiff_limit:
+                n_sub = math.ceil(stiff / self.stiff_limit)
                 hs = h / n_sub
                 for k in range(n_sub):
                     P, V = self.advance(P, V, t + k * hs, hs)
@@ -440,14 +442,23 @@ def _hermite_point(s: NDArray[np.float64], p0: NDArray[np.float64], p1: NDArray[
 def fly_from(pos: ArrayLike, vel: ArrayLike, t0_s: float, body: DescentBody, wind: WindField,
              *, ground_msl_m: ArrayLike = 0.0, dt_s: float = 0.1,
              record_every: int | None = 1, t_max_s: float = T_MAX_S,
-             atm: AtmosphereTable | None = None) -> Trajectory:
+             atm: AtmosphereTable | None = None, stiff_limit: float = STIFF_LIMIT
+             ) -> Trajectory:
     """Integrate members from state (pos, vel) (N, 3) at time ``t0_s`` down to the ground.
 
     ``ground_msl_m`` scalar or (N,); ``dt_s`` the step (s); ``record_every`` k records every
     k-th step (plus the first and the final state), None records nothing but the impacts;
-    ``t_max_s`` the longest flight time (s) after ``t0_s``. Members at or below their ground at
-    the start raise PhysicsError, as do states outside the atmosphere model.
+    ``t_max_s`` the longest flight time (s) after ``t0_s``; ``stiff_limit`` the largest
+    linearised drag rate times step before a step is split (:data:`STIFF_LIMIT`; up to 2 the
+    step stays stable, a larger one is cheaper and less accurate: against a 0.1 reference, 1.0
+    moves the impact of a 7 km G-12 scale-sonde fall by 7 mm (0.5: 2 mm) and of a C-9 leaving
+    an aircraft at 130 kt from 3 km by 11 cm (0.5: 3 cm); tests/physics). Members at or
+    below their ground at the start raise PhysicsError, as do states outside the atmosphere
+    model.
     """
+    if not (math.isfinite(stiff_limit) and 0 < stiff_limit < 2):
+        raise PhysicsError(f"stiff_limit must be in (0, 2) for a stable step, got "
+                           f"{stiff_limit!r}", value=stiff_limit)
     if not (math.isfinite(dt_s) and dt_s > 0):
         raise PhysicsError(f"time step must be > 0 s, got {dt_s!r}", value=dt_s)
     if not (math.isfinite(t_max_s) and t_max_s > 0):
@@ -458,7 +469,7 @@ def fly_from(pos: ArrayLike, vel: ArrayLike, t0_s: float, body: DescentBody, win
     P, V = _state_in(pos, vel)
     n = P.shape[1]
     ground = np.broadcast_to(np.asarray(ground_msl_m, dtype=float), (n,)).copy()
-    kern = _Kernel(body, wind, atm, n)
+    kern = _Kernel(body, wind, atm, n, stiff_limit)
     kern.check_altitudes(ground, "ground elevation")
     kern.check_altitudes(P[2], "altitude")
     if np.any(P[2] <= ground):

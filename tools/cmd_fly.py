@@ -35,17 +35,19 @@ DEFAULT_SPEED = 20.0
 #: (docs/sonde.md); the station costs about GROUND_S_PER_SIM_S of one core per second of
 #: flight (the impact predictions, one every second or more of data) plus GROUND_S_PER_FIX
 #: per receiver epoch (decoding, tracking, the wind filter, the Rerun recording), measured
-#: with benchmarks/bench_fly.py (2026-12-17: 0.32 + 0.10 ms per fix, 2.9 ms per s). "max"
+#: with benchmarks/bench_fly.py (2026-12-17, after the predictions' coarser split: 0.28 +
+#: 0.08 ms per fix, 2.1 ms per s; before it 0.32 + 0.10 and 2.9). "max"
 #: paces the sonde so that the station needs MAX_GROUND_LOAD of a core on average, at most
 #: MAX_SPEED times real time. Bursts above the average (predictions from high up cost more
 #: than near the ground) are absorbed by the station's reader thread (ground.linkreader):
 #: a pty holds only about 18 KB and a UDP socket's buffer is finite, but the station reads
 #: them while it works.
-GROUND_S_PER_SIM_S = 2.9e-3
-GROUND_S_PER_FIX = 0.42e-3
+GROUND_S_PER_SIM_S = 2.1e-3
+GROUND_S_PER_FIX = 0.36e-3
 MAX_GROUND_LOAD = 1.0
 MAX_SPEED = 1000.0
-#: Wall seconds the station waits after the last landing before it stops (--quiet-s).
+#: Wall seconds the station waits after the last landing before it stops (--quiet-s) while
+#: the sonde still runs; once the sonde exited the station stops when it read all it sent.
 QUIET_S = 0.5
 #: Wall seconds we wait for the station to stop by itself after the sonde ended.
 GROUND_GRACE_S = 15.0
@@ -171,6 +173,12 @@ class Child:
             self.proc.stdin.write(text + "\n")
             self.proc.stdin.flush()
 
+    def close_stdin(self) -> None:
+        """Close the child's stdin (started with ``stdin_pipe``): its end of input."""
+        if self.proc is not None and self.proc.stdin is not None:
+            with contextlib.suppress(OSError):
+                self.proc.stdin.close()
+
     def poll(self) -> int | None:
         if self.proc is not None and self.rc is None:
             self.rc = self.proc.poll()
@@ -233,7 +241,7 @@ def _say(fl: Flight, text: str) -> None:
 def _ground_cmd(fl: Flight, source: str) -> list[str]:
     cmd = cli_command("ground", "--source", source, "--flight-dir", str(fl.flight_dir),
                       "--ground-msl", repr(fl.ground_msl_m), "--exit-on-landing",
-                      "--quiet-s", repr(QUIET_S), "--progress-s", "0.5")
+                      "--quiet-s", repr(QUIET_S), "--progress-s", "0.5", "--end-on-stdin-eof")
     if fl.sonde_file is not None:
         cmd += ["--sonde", str(fl.sonde_file)]
     # the station records the flight itself, and feeds the live view if one was asked for
@@ -310,7 +318,7 @@ def fly_processes(fl: Flight) -> tuple[Child, Child]:
         port = free_port(kind=socket.SOCK_DGRAM)
         fl.source = f"udp 127.0.0.1:{port}"
         ground.cmd = _ground_cmd(fl, f"udpin:127.0.0.1:{port}")
-        ground.start(lines)
+        ground.start(lines, stdin_pipe=True)
         sonde.cmd = _sonde_cmd(fl, f"udpout:127.0.0.1:{port}") + ["--start-on-stdin"]
         sonde.start(lines, stdin_pipe=True)
         sonde_held = True
@@ -338,7 +346,7 @@ def fly_processes(fl: Flight) -> tuple[Child, Child]:
                 elif who == "sonde" and ground.proc is None and (m := PTY_RE.search(line)):
                     fl.source = f"pty {m['path']}"
                     ground.cmd = _ground_cmd(fl, m["path"])
-                    ground.start(lines)
+                    ground.start(lines, stdin_pipe=True)
                 if who == "ground" and _progress(fl, who, line):
                     ground_busy_t = time.monotonic()
                 elif who == "sonde":
@@ -346,6 +354,9 @@ def fly_processes(fl: Flight) -> tuple[Child, Child]:
             s_rc, g_rc = sonde.poll(), ground.poll()
             if sonde.proc is not None and s_rc is not None and sonde_end_t is None:
                 sonde_end_t = time.monotonic()
+                # all it sent is in the link now: the station reads that and stops
+                # (--end-on-stdin-eof) instead of waiting out its quiet period
+                ground.close_stdin()
             failed = (ground.proc is not None and g_rc not in (None, 0)) \
                 or (sonde.proc is not None and s_rc not in (None, 0, 3))
             if failed and not stopping:
@@ -564,7 +575,7 @@ def report(fl: Flight, sonde: Child, ground: Child, rrd: Path | None) -> list[st
 # --- run ----------------------------------------------------------------------------------------------
 def run(args: argparse.Namespace) -> int:
     from firmware_sim.scenario import load_scenario
-    from ground.session import default_flight_dir
+    from ground.folders import default_flight_dir
     from ground.sonde import make_sonde, sonde_to_toml
     from tools.errors import UsageError
 

@@ -7,10 +7,12 @@ progress on stderr. The science is in ``ground``. See docs/ground.md.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import signal
 import sys
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
@@ -81,6 +83,10 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                         "--quiet-s seconds passed without a new release or landing")
     p.add_argument("--quiet-s", metavar="S", type=float, default=30.0,
                    help="quiet period for --exit-on-landing (default 30 s)")
+    p.add_argument("--end-on-stdin-eof", action="store_true",
+                   help="live links: the sender has ended when standard input closes; "
+                        "read what the link still holds, then stop (chutewind fly closes "
+                        "it when the sonde exits)")
     p.add_argument("--rrd", metavar="F",
                    help="Rerun recording (default FLIGHT_DIR/flight.rrd when there is a "
                         "flight folder)")
@@ -205,6 +211,21 @@ def stop_on_signals(session: Any) -> Iterator[None]:
             signal.signal(s, h)
 
 
+def end_on_stdin_eof(session: Any) -> threading.Thread:
+    """Tell ``session`` the data ended (:meth:`ground.session.Session.end_of_data`) once
+    standard input reaches its end, read on a daemon thread (what it reads is ignored)."""
+    def wait() -> None:
+        stream = sys.stdin.buffer if sys.stdin is not None else None
+        with contextlib.suppress(OSError, ValueError):
+            while stream is not None and stream.read(65536):
+                pass
+        session.end_of_data()
+
+    t = threading.Thread(target=wait, name="stdin-eof", daemon=True)
+    t.start()
+    return t
+
+
 def report_end(prog: str, session: Any, args: argparse.Namespace) -> None:
     """The closing lines on stderr (warnings, where the products went) or the summary on
     stdout when nothing was written."""
@@ -232,7 +253,8 @@ def _unused_name(path: Any) -> Any:
 
 # --- run --------------------------------------------------------------------------------------
 def run(args: argparse.Namespace) -> int:
-    from ground.session import ProductPaths, Session, background_pool, default_flight_dir
+    from ground.folders import default_flight_dir
+    from ground.session import ProductPaths, Session, background_pool
     from ground.sources.files import open_source
     from ground.station import Station
     from protocol.clock import RealClock, VirtualClock
@@ -313,6 +335,8 @@ def run(args: argparse.Namespace) -> int:
         dest = str(paths.flight_dir) if paths.flight_dir is not None else "the paths given"
         print(f"{prog}: reading {args.source} ({what}); products to {dest}",
               file=sys.stderr, flush=True)
+    if args.end_on_stdin_eof:
+        end_on_stdin_eof(session)
     try:
         with stop_on_signals(session):
             try:

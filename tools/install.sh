@@ -41,6 +41,9 @@ if [ "$want_test" = 1 ]; then
 else
   .venv/bin/python -m pip install -q --disable-pip-version-check -e .
 fi
+# The standard-atmosphere table every start of the sonde and the station needs, computed once
+# by ambiance and stored (physics/atmosphere.py: saves each start the 0.4 s scipy import).
+.venv/bin/python -c 'from physics.atmosphere import write_table_cache; write_table_cache()'
 
 if [ "$want_test" = 1 ]; then
   # gpsfake and gpspipe without the desktop weight of gpsd-clients (ECOSYSTEM.md): the

@@ -56,9 +56,13 @@ def gauss_markov_paths(rng: np.random.Generator, distance_m: NDArray[np.float64]
     out = np.empty((d.size, n))
     x = np.zeros(n) if start_zero else rng.standard_normal(n)
     out[0] = x
-    for i in range(1, d.size):
-        a = math.exp(-abs(d[i] - d[i - 1]) / length_m) if length_m > 0 else 0.0
-        x = a * x + math.sqrt(1.0 - a * a) * rng.standard_normal(n)
+    # the innovations in one draw: the generator's stream is the same as one draw per level
+    # (numpy fills in order), at a fraction of the calls - this runs for every prediction
+    e = rng.standard_normal((max(d.size - 1, 0), n))
+    steps = np.abs(np.diff(d)).tolist()
+    for i, step in enumerate(steps, start=1):
+        a = math.exp(-step / length_m) if length_m > 0 else 0.0
+        x = a * x + math.sqrt(1.0 - a * a) * e[i - 1]
         out[i] = x
     return out
 

@@ -46,6 +46,7 @@ from ground.predict.sonde import (
     WindBelow,
     iso_utc,
     long_baseline_drag,
+    long_baseline_drag_sorted,
 )
 from ground.priors import WindProfile, profile_from_rows
 from ground.sonde import SondeParams
@@ -177,6 +178,7 @@ class _Sonde:
     # at every prediction: not rebuilt from the estimates each time)
     est_t_s: list[float] = field(default_factory=list)
     est_alt_m: list[float] = field(default_factory=list)
+    est_sorted: bool = True          # est_t_s ascending (the estimates' order: always so far)
     smoothed: list[WindEstimate] | None = None
     predictions: list[ImpactPrediction] = field(default_factory=list)
     landed: ImpactPrediction | None = None
@@ -303,6 +305,8 @@ class LivePredictor:
         if est is None or u.t_s is None:
             return
         s.estimates.append(est)
+        if s.est_t_s and est.t_s < s.est_t_s[-1]:
+            s.est_sorted = False
         s.est_t_s.append(est.t_s)
         s.est_alt_m.append(est.alt_msl_m)
         if s.aircraft_vel is None and len(s.estimates) == 1:
@@ -326,8 +330,12 @@ class LivePredictor:
                                          self.cfg)
         c, c_sigma = est.drag_scale, None
         if self.cfg.long_baseline_drag:
-            lb = long_baseline_drag(np.array(s.est_t_s), np.array(s.est_alt_m), self.sonde,
-                                    sigma_alt_m=est.sigma_alt_m)
+            if s.est_sorted:
+                lb = long_baseline_drag_sorted(s.est_t_s, s.est_alt_m, self.sonde,
+                                               sigma_alt_m=est.sigma_alt_m)
+            else:
+                lb = long_baseline_drag(np.array(s.est_t_s), np.array(s.est_alt_m),
+                                        self.sonde, sigma_alt_m=est.sigma_alt_m)
             if lb is not None:
                 c, c_sigma = lb[0], min(max(lb[1], 0.005), self.cfg.drag_rel_sigma)
         pred = s.predictor.predict(
@@ -456,7 +464,8 @@ class LivePredictor:
         out = []
         for p in (plan.payload, as_payload):
             tr = fly_from(pos, np.array([v[0], v[1], 0.0]), 0.0, p.body(), wind,
-                          ground_msl_m=self.ground_msl_m, dt_s=self.cfg.dt_s, record_every=None)
+                          ground_msl_m=self.ground_msl_m, dt_s=self.cfg.dt_s, record_every=None,
+                          stiff_limit=self.cfg.stiff_limit)
             out.append((tr.impact_pos_m[0, 0], tr.impact_pos_m[0, 1], tr.impact_t_s[0]))
         (pe, pn, pt), (se, sn, st) = out
         return de + float(pe - se), dn + float(pn - sn), dt + float(pt - st)

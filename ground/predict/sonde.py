@@ -3,8 +3,10 @@
 
 from __future__ import annotations
 
+import bisect
 import logging
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import Any
@@ -53,6 +55,10 @@ class PredictConfig:
     drag_rel_sigma: float = 0.03
     grid_step_m: float = 25.0
     dt_s: float = 1.0
+    #: the integrator's split threshold for the predictions' flights (physics.trajectory;
+    #: the truth uses 0.5): half the substeps for an impact within centimetres (7 mm for a
+    #: 7 km sonde fall, 11 cm for a C-9 from an aircraft at 130 kt)
+    stiff_limit: float = 1.0
     payload_interval_s: float = 10.0
     carp_interval_s: float = 60.0
     carp_live_members: int = 200
@@ -70,9 +76,9 @@ class PredictConfig:
                 raise GroundError(f"prediction setting {k} must be a finite number >= 0, "
                                   f"got {v!r}", data=v)
         if self.members < 2 or self.blend_length_m <= 0 or self.dt_s <= 0 \
-                or self.grid_step_m <= 0:
-            raise GroundError("prediction needs members >= 2 and positive blend length, "
-                              "grid step and time step")
+                or self.grid_step_m <= 0 or not 0 < self.stiff_limit < 2:
+            raise GroundError("prediction needs members >= 2, positive blend length, "
+                              "grid step and time step, and a stiff limit in (0, 2)")
 
     def as_json(self) -> dict[str, Any]:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
@@ -247,7 +253,8 @@ class SondePredictor:
                            sd.horizontal_area_m2)
         try:
             tr = fly_from(np.array([pos, pos]), np.array([vel, vel]), t_s, body, wind,
-                          ground_msl_m=self.ground_msl_m, dt_s=cfg.dt_s, record_every=1)
+                          ground_msl_m=self.ground_msl_m, dt_s=cfg.dt_s, record_every=1,
+                          stiff_limit=cfg.stiff_limit)
         except PhysicsError as exc:
             raise GroundError(f"sonde {sonde_id}: cannot fly the remaining fall: {exc}") from exc
         self.flights += 1
@@ -259,14 +266,16 @@ class SondePredictor:
 
     @staticmethod
     def _displacement(w: ResponseWeights, alt: float, u0: tuple[float, float],
-                      we: NDArray[np.float64], wn: NDArray[np.float64]
+                      we: NDArray[np.float64], wn: NDArray[np.float64], first: int = 0
                       ) -> tuple[NDArray[np.float64], float]:
-        """Displacement (2,) - or (2, N) for winds (T-1, N) - from ``alt`` with velocity
-        ``u0`` through winds at the fall's mid-altitudes; and the remaining time."""
+        """Displacement (2,) - or (2, N) for winds (T-1-first, N) - from ``alt`` with
+        velocity ``u0`` through winds at the fall's mid-altitudes from interval ``first`` on
+        (at most the interval ``alt`` is in); and the remaining time."""
         m, s0, wm, t_rem = w.suffix(alt)
         rest = w.interval[m + 1:]
-        x = s0 * u0[0] + wm * we[m] + rest @ we[m + 1:]
-        y = s0 * u0[1] + wm * wn[m] + rest @ wn[m + 1:]
+        j = m - first
+        x = s0 * u0[0] + wm * we[j] + rest @ we[j + 1:]
+        y = s0 * u0[1] + wm * wn[j] + rest @ wn[j + 1:]
         return np.array([x, y]), t_rem
 
     def predict(self, *, t_s: float, lat_deg: float, lon_deg: float, alt_msl_m: float,
@@ -319,8 +328,11 @@ class SondePredictor:
         n = int(cfg.members)
         eps = rng.standard_normal(n)
         dev = below.deviations(rng, n)
-        de, dn = dev.at(w.alt_mid_m)
-        spread = self._displacement(w, alt_msl_m, (0.0, 0.0), de, dn)[0]
+        # the members' wind errors where the rest of the fall passes (a template flown from
+        # higher up holds intervals already behind the sonde: not evaluated)
+        first = w.suffix(alt_msl_m)[0]
+        de, dn = dev.at(w.alt_mid_m[first:])
+        spread = self._displacement(w, alt_msl_m, (0.0, 0.0), de, dn, first)[0]
         if drag_rel_sigma is not None:
             eps = eps * (drag_rel_sigma / cfg.drag_rel_sigma)   # plus is the config's 1 sigma
         east = e0 + nominal[0] + eps * plus[0] + spread[0]
@@ -368,11 +380,40 @@ def long_baseline_drag(t_s: NDArray[np.float64], alt_msl_m: NDArray[np.float64],
     ts, zs = t[sel], z[sel]
     a = ts <= ts[0] + edge_s
     b = ts >= ts[-1] - edge_s
-    za, zb = float(zs[a].mean()), float(zs[b].mean())
+    return _baseline_drag(ts[a], zs[a], ts[b], zs[b], sonde, min_drop_m, sigma_alt_m)
+
+
+def long_baseline_drag_sorted(t_s: Sequence[float], alt_msl_m: Sequence[float],
+                              sonde: SondeParams, *, skip_s: float = 30.0,
+                              min_drop_m: float = 300.0, edge_s: float = 5.0,
+                              sigma_alt_m: float = 4.0) -> tuple[float, float] | None:
+    """:func:`long_baseline_drag` for times in ascending order (lists, as the live predictor
+    keeps them): the two end windows are found by bisection and only they are read, so a
+    prediction costs the same late in a flight as early (the whole history made an array
+    for every prediction was quadratic in the flight's length). Same result, same floats."""
+    n = len(t_s)
+    if n < 4:
+        return None
+    i0 = bisect.bisect_left(t_s, t_s[0] + skip_s)
+    if n - i0 < 4:
+        return None
+    ia = bisect.bisect_right(t_s, t_s[i0] + edge_s, lo=i0)
+    ib = bisect.bisect_left(t_s, t_s[-1] - edge_s, lo=i0)
+    return _baseline_drag(np.array(t_s[i0:ia], dtype=float),
+                          np.array(alt_msl_m[i0:ia], dtype=float),
+                          np.array(t_s[ib:], dtype=float), np.array(alt_msl_m[ib:], dtype=float),
+                          sonde, min_drop_m, sigma_alt_m)
+
+
+def _baseline_drag(ta: NDArray[np.float64], za_m: NDArray[np.float64],
+                   tb: NDArray[np.float64], zb_m: NDArray[np.float64], sonde: SondeParams,
+                   min_drop_m: float, sigma_alt_m: float) -> tuple[float, float] | None:
+    """The drag scale and its 1-sigma from the first (a) and last (b) edge windows."""
+    za, zb = float(za_m.mean()), float(zb_m.mean())
     drop = za - zb
     if drop < min_drop_m:
         return None
-    dt = float(ts[b].mean() - ts[a].mean())
+    dt = float(tb.mean() - ta.mean())
     grid = np.linspace(zb, za, 400)
     rho = standard_table().density_kgm3(grid)
     inv_v = np.sqrt(0.5 * rho * sonde.cdz_az_m2 / (sonde.mass_kg * G0_MS2))

@@ -8,6 +8,7 @@ the test, which "stalls" (sleeps) as the station does after a release.
 
 from __future__ import annotations
 
+import json
 import os
 import threading
 import time
@@ -163,3 +164,65 @@ def test_the_session_reads_a_live_link_by_a_thread_unless_told_not_to(
     assert (session.reader is not None) is threaded
     run = (tmp_path / "f" / "run.json").read_text()
     assert ('"reader"' in run) is threaded
+
+
+@pytest.mark.parametrize("threaded_reader", [None, False])
+def test_the_end_of_data_stops_the_session_once_all_was_read(tmp_path,
+                                                               threaded_reader: bool | None
+                                                               ) -> None:
+    # chutewind fly closes the station's stdin when the sonde exits (Session.end_of_data):
+    # the station reads what the socket still holds - all of it - and stops, without a
+    # landing and without waiting out a quiet period
+    import socket
+
+    from ground.session import ProductPaths, Session
+    from ground.station import Station
+    from protocol.links import UdpInLink
+
+    link = UdpInLink("127.0.0.1", 0)
+    session = Session(Station(ground_msl_m=0.0), link, ProductPaths.resolve(tmp_path / "f"),
+                      live=True, read_timeout_s=0.05, threaded_reader=threaded_reader,
+                      exit_on_landing=True, quiet_s=1000.0)
+    datagrams = [f"$GPTXT,01,01,02,datagram {k:04d}*00\r\n".encode() for k in range(2000)]
+
+    def sonde() -> None:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            for d in datagrams:
+                s.sendto(d, link.local_address)
+        session.end_of_data()          # at once: most datagrams are still in the socket
+
+    safety = threading.Timer(20.0, session.request_stop)
+    safety.start()
+    threading.Timer(0.2, sonde).start()
+    try:
+        res = session.run()
+    finally:
+        safety.cancel()
+    assert res.stopped_by == "end_of_data"
+    assert res.chunks == len(datagrams) and res.bytes == sum(map(len, datagrams))
+    run = json.loads((tmp_path / "f" / "run.json").read_text())
+    assert run["stopped_by"] == "end_of_data" and run["link"]["bytes_in"] == res.bytes
+
+
+def test_drained_since_needs_an_empty_read_begun_after_the_end() -> None:
+    dev = _Device()
+    link = SerialLink(dev.path, 115200)
+    reader = LinkReader(link, read_timeout_s=0.05).start()
+    try:
+        os.write(dev.master, b"x" * 1000)
+        end_t = time.monotonic()
+        # the bytes are queued or still in the pty: a read begun after end_t finds them, so
+        # nothing is drained until the station took them
+        assert not reader.drained_since(end_t)
+        got = _collect(reader, 1000)
+        assert got == b"x" * 1000
+        deadline = time.monotonic() + 3.0
+        while not reader.drained_since(end_t) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert reader.drained_since(end_t)
+        # an end announced in the future: no read has begun after it yet
+        assert not reader.drained_since(time.monotonic() + 60.0)
+    finally:
+        reader.stop()
+        link.close()
+        dev.close()

@@ -8,6 +8,8 @@ import math
 import numpy as np
 import pymap3d
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from ground.carp import Approach, Payload, Target
 from ground.geoexport import LocalChart, distance_m, to_geojson, to_kml
@@ -21,6 +23,7 @@ from ground.predict import (
     WindBelow,
     long_baseline_drag,
 )
+from ground.predict.sonde import long_baseline_drag_sorted
 from ground.priors import WindProfile
 from ground.products import build_summary
 from ground.sonde import DEFAULT_SONDE
@@ -172,6 +175,21 @@ def test_long_baseline_drag_recovers_the_drag_scale() -> None:
     c2, sig2 = long_baseline_drag(t[:-2], z[:-2] + noise[:-2], DEFAULT_SONDE)
     assert abs(c2 / 1.05 - 1) < 3 * sig2
 
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(0.0, 5.0), min_size=1, max_size=120),
+       st.floats(0.0, 40.0), st.floats(0.0, 12.0), st.integers(0, 2**31))
+def test_long_baseline_drag_sorted_is_the_same_floats(steps: list[float], skip_s: float,
+                                                      edge_s: float, seed: int) -> None:
+    # the live predictor's bisection version (ascending times, repeated ones included) gives
+    # exactly what the masks over whole arrays give, None included
+    t = np.cumsum(np.array(steps)) + 1000.0
+    z = 4000.0 - 7.0 * (t - t[0]) + np.random.default_rng(seed).normal(0.0, 3.0, t.size)
+    kw = {"skip_s": skip_s, "edge_s": edge_s, "min_drop_m": 50.0}
+    want = long_baseline_drag(t, z, DEFAULT_SONDE, **kw)
+    got = long_baseline_drag_sorted(t.tolist(), z.tolist(), DEFAULT_SONDE, **kw)
+    assert got == want
 
 # --- inside the station ---------------------------------------------------------------------
 PLAN = FlightPlan(release_alt_msl_m=2100.0, ground_msl_m=GROUND, ref_lat_deg=35.1,

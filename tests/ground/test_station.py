@@ -9,11 +9,14 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
+import pymap3d
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from ground.products import build_summary
 from ground.sources.files import open_source
-from ground.station import Station
+from ground.station import Station, geodetic2enu
 from ground.synthetic import FlightPlan, fly, mavlink_chunks, merge, nmea_chunks
 from ground.wind import bin_profile, estimate_winds
 from ground.wind.evaluate import (
@@ -333,3 +336,15 @@ def test_live_profile_kept_incrementally_equals_binning(flight1) -> None:
     st.finish()
     assert st.profile("nmea") == bin_profile(s.smoothed, BIN)
     assert st.profile("nmea", bin_m=100.0) == bin_profile(s.smoothed, 100.0)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.floats(-85.0, 85.0), st.floats(-180.0, 180.0), st.floats(-400.0, 15000.0),
+       st.floats(-0.3, 0.3), st.floats(-0.3, 0.3), st.floats(-200.0, 9000.0))
+def test_the_stations_enu_is_pymap3ds_to_the_bit(lat0: float, lon0: float, h0: float,
+                                                  dlat: float, dlon: float, h: float) -> None:
+    # the station converts every fix about a fixed reference whose ECEF it computes once;
+    # the result must be exactly pymap3d.geodetic2enu's (replays and ground.wind.batch agree)
+    ref = (lat0, lon0, h0)
+    want = pymap3d.geodetic2enu(lat0 + dlat, lon0 + dlon, h, lat0, lon0, h0)
+    assert geodetic2enu(lat0 + dlat, lon0 + dlon, h, ref) == want

@@ -2,16 +2,20 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
 from physics.atmosphere import (
+    TABLE_CACHE,
     AtmosphereTable,
     atmosphere,
     density_kgm3,
     reynolds_number,
     standard_table,
     viscosity_pas,
+    write_table_cache,
 )
 from physics.errors import PhysicsError
 
@@ -79,3 +83,54 @@ def test_reynolds_number_seed_c9_values() -> None:
     assert re_sl == pytest.approx(3.8e6, rel=0.05)
     with pytest.raises(PhysicsError):
         reynolds_number(1.0, 1.0, 1.0, 0.0)
+
+
+# --- the table cache tools/install.sh writes (physics.atmosphere.TABLE_CACHE) -------------------
+QUANTITIES = ("density", "viscosity", "temperature", "pressure", "speed_of_sound")
+
+
+def _same_values(a: AtmosphereTable, b: AtmosphereTable) -> bool:
+    return all(np.array_equal(a.linear_table(q)[0], b.linear_table(q)[0]) for q in QUANTITIES)
+
+
+def test_a_written_cache_gives_ambiances_values_exactly(tmp_path) -> None:
+    path = write_table_cache(tmp_path / "isa.npz")
+    cached = AtmosphereTable(cache=path)
+    computed = AtmosphereTable()
+    assert cached.source == "cache"
+    assert computed.source == "ambiance (no cache)"
+    assert _same_values(cached, computed)
+    assert not list(tmp_path.glob("*.tmp*"))            # written through a renamed file
+
+
+def test_a_cache_that_does_not_fit_is_not_used(tmp_path) -> None:
+    path = write_table_cache(tmp_path / "isa.npz")
+    with np.load(path) as z:
+        doc = {k: z[k] for k in z.files}
+    # another ambiance version wrote it
+    np.savez(tmp_path / "old.npz", **{**doc, "ambiance_version": np.array("0.0.1")})
+    t = AtmosphereTable(cache=tmp_path / "old.npz")
+    assert t.source == "ambiance (cache written by ambiance 0.0.1)"
+    # another grid
+    assert AtmosphereTable(alt_min_m=0.0, cache=path).source.startswith(
+        "ambiance (cache holds another grid")
+    # truncated, garbage, missing
+    (tmp_path / "cut.npz").write_bytes(path.read_bytes()[:5000])
+    assert AtmosphereTable(cache=tmp_path / "cut.npz").source.startswith(
+        "ambiance (cache unreadable")
+    (tmp_path / "junk.npz").write_bytes(b"not a table")
+    assert AtmosphereTable(cache=tmp_path / "junk.npz").source.startswith(
+        "ambiance (cache unreadable")
+    assert AtmosphereTable(cache=tmp_path / "none.npz").source == "ambiance (no cache)"
+    for name in ("old", "cut", "junk", "none"):
+        assert _same_values(AtmosphereTable(cache=tmp_path / f"{name}.npz"), AtmosphereTable())
+
+
+@pytest.mark.skipif(os.environ.get("CI") != "true" and not TABLE_CACHE.is_file(),
+                    reason="tools/install.sh has not written the table cache here")
+def test_the_installed_cache_is_used_and_is_ambiances() -> None:
+    # tools/install.sh writes it (CI runs the install): every sonde and station start
+    # loads it instead of importing ambiance and scipy.optimize (0.4 s)
+    assert TABLE_CACHE.is_file()
+    assert standard_table().source == "cache"
+    assert _same_values(standard_table(), AtmosphereTable())

@@ -305,6 +305,30 @@ def test_stiff_fast_release_is_stable() -> None:
     assert np.max(np.abs(np.diff(tr.vel_ms[flying, 0, 2]))) < 5.0  # no oscillation
 
 
+
+@pytest.mark.parametrize(("alt_ft", "kias"), [(11000, 130.0), (10000, 0.0)])
+def test_a_coarser_stiff_limit_moves_the_impact_by_centimetres(alt_ft: float,
+                                                               kias: float) -> None:
+    # the impact predictions fly at dt 1 s with stiff_limit 1.0 (ground.predict
+    # PredictConfig): half the substeps of the default 0.5. Measured against the scipy
+    # DOP853 reference above: from an aircraft at 130 kt 4 cm (0.5) and 17 cm (1.0), the two
+    # 13 cm apart; from rest both 0.94 m off (that is the 1 s step, not the split), 2 cm apart
+    wind = SinusoidalWind(8.0, 4.0, 2500.0, from_deg=240.0)
+    rel = Release(alt_msl_m=alt_ft * FT_M, heading_deg=90.0, airspeed_kias=kias)
+    t_ref, y_ref = reference_impact(C9_112, rel, wind)
+    (p0,), (v0,) = rel.initial_state(wind, 1)
+    impacts = {}
+    for lim in (0.5, 1.0):
+        tr = fly_from(p0, v0, rel.t_s, C9_112, wind, dt_s=1.0, record_every=None,
+                      stiff_limit=lim)
+        impacts[lim] = tr.impact_pos_m[0, :2]
+        assert math.hypot(*(impacts[lim] - y_ref[:2])) < (0.3 if kias else 1.2)
+        assert abs(tr.impact_t_s[0] - t_ref) < 0.1
+    assert math.hypot(*(impacts[1.0] - impacts[0.5])) < 0.15
+    for bad in (0.0, 2.0, math.nan):
+        with pytest.raises(PhysicsError, match="stiff_limit"):
+            fly_from(p0, v0, rel.t_s, C9_112, wind, stiff_limit=bad)
+
 def test_real_sounding_good_wind_sensor(oun_wind: ProfileWind) -> None:
     # A real radiosonde wind profile (OUN 2023-05-22 12Z): after release at zero airspeed a
     # C-9 drifts with the wind (seed conclusion: good wind sensors): its drift equals the

@@ -165,9 +165,9 @@ def test_sigkill_mid_descent_loses_nothing_and_the_flight_continues(tmp_path: Pa
         killed_rrd = flight / "flight.rrd"
         killed_bytes = killed_rrd.read_bytes()
         relay.pump(0.5)             # the station is down: these bytes are never read
+        t_restart = time.monotonic()  # nothing can be read by the restarted one before this
         g2 = spawn(*ground_argv, "--exit-on-landing", "--quiet-s", "0.5")
         wait_line(g2, r"reading .* \(live link\)")
-        t_restart = time.monotonic()
         while not relay.eof:
             relay.pump(1.0)
         g2.communicate(timeout=60)
@@ -212,7 +212,8 @@ def test_sigkill_mid_descent_loses_nothing_and_the_flight_continues(tmp_path: Pa
     assert lost < 4096
     # the restarted station appended to the same log, after the gap it was down
     second = [c for c in records if c.rx_time_s >= t_kill]
-    assert second and min(c.rx_time_s for c in second) >= t_restart - 1.0
+    assert second and min(c.rx_time_s for c in second) >= t_restart
+    assert t_restart - t_kill >= 0.5            # the gap it was down
     # the replay of the whole log is one flight, continued across the restart
     rep = tmp_path / "replay"
     _replay(flight / "raw.cwlog", rep)
