@@ -83,15 +83,19 @@ def test_the_link_is_read_while_the_station_is_busy() -> None:
 def test_the_queue_is_bounded_and_loses_nothing_when_full() -> None:
     dev = _Device()
     link = SerialLink(dev.path, 115200)
-    reader = LinkReader(link, read_timeout_s=0.05, max_bytes=20_000).start()
+    sizes: list[int] = []
+    reader = LinkReader(link, lambda c: sizes.append(len(c.data)), read_timeout_s=0.05,
+                        max_bytes=20_000).start()
     try:
         sender = dev.send_in_background(PAYLOAD)
         time.sleep(1.0)
         # the reader stopped at its bound and the pty's buffer took over: the sender waits,
-        # as it would for an unread device, and memory stays bounded
+        # as it would for an unread device, and memory stays bounded: at most one chunk past
+        # the bound (a read takes what the pty holds, up to 18 KB when the machine is busy)
         assert dev.done_at is None
         assert reader.stats.waits_full >= 1
-        assert reader.stats.max_queued_bytes < 20_000 + 4096
+        assert reader.stats.max_queued_bytes < 20_000 + max(sizes)
+        assert max(sizes) <= 65536                         # protocol.links.base.READ_SIZE
         got = _collect(reader, len(PAYLOAD))
         sender.join(5.0)
         assert got == PAYLOAD
