@@ -210,6 +210,40 @@ def test_udp_live_run_then_replay_is_byte_identical(tmp_path: Path) -> None:
     assert {"fixes.csv", "profile.csv", "summary.json", "profile.3.csv"} <= set(names)
 
 
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize(("part", "stopped_by"), [(1.0, "all_landed"), (0.5, "end_of_data")])
+def test_the_end_of_stdin_ends_the_data(tmp_path: Path, part: float, stopped_by: str) -> None:
+    # --end-on-stdin-eof (chutewind fly closes the station's stdin when the sonde exits):
+    # the station reads all that was sent and stops at once - no 1000 s quiet period, and
+    # also when the sonde never landed
+    live = tmp_path / "live"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "tools.cli", "ground", "--source", "udpin:127.0.0.1:0",
+         "--flight-dir", str(live), "--ground-msl", "0", "--exit-on-landing", "--quiet-s",
+         "1000", "--end-on-stdin-eof"], cwd=REPO, env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        port = int(_wait_line(proc, r"listening on 127\.0\.0\.1:(\d+)").group(1))
+        chunks = nmea_chunks(_flights()[0])
+        chunks = chunks[:int(len(chunks) * part)]
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sk:
+            for c in chunks:
+                sk.sendto(c.data, ("127.0.0.1", port))
+                time.sleep(0.001)
+        t_close = time.monotonic()
+        out, err = proc.communicate(timeout=60)      # closes the station's stdin first
+        took = time.monotonic() - t_close
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    run = json.loads((live / "run.json").read_text())
+    assert run["stopped_by"] == stopped_by
+    assert run["bytes"] == sum(len(c.data) for c in chunks)
+    print(f"stopped {took:.2f} s after stdin closed ({stopped_by})")
+    assert took < 30.0                     # not the quiet period
+
 @pytest.mark.timeout(120)
 def test_pty_live_run_stopped_by_ctrl_c(tmp_path: Path) -> None:
     # a sonde on a virtual serial port: NMEA written to the pty's far end; Ctrl-C (SIGINT)
