@@ -14,6 +14,7 @@ and exits 2. No traceback reaches a user unless ``CHUTEWIND_DEBUG=1`` is set.
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import importlib.util
 import os
@@ -104,5 +105,17 @@ def _one_line(exc: BaseException) -> str:
     return " ".join(text.split())
 
 
+def entry() -> int:
+    """The ``chutewind`` program (console script and ``python -m tools.cli``): :func:`main`,
+    then the process ends. Before it does, everything the run left is moved out of the
+    cyclic garbage collector's sight (``gc.freeze``): its last pass at exit would walk the
+    whole history a station held - 0.2 s after a 25,000 ft flight, measured - only to free
+    memory the operating system takes back anyway. Every file is closed by then (products,
+    raw log and recording are closed explicitly). Tests call :func:`main`, not this."""
+    rc = main()
+    gc.freeze()
+    return rc
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(entry())
