@@ -44,6 +44,10 @@ fi
 # The standard-atmosphere table every start of the sonde and the station needs, computed once
 # by ambiance and stored (physics/atmosphere.py: saves each start the 0.4 s scipy import).
 .venv/bin/python -c 'from physics.atmosphere import write_table_cache; write_table_cache()'
+# The project's bytecode, compiled once: Python caches it on first import by itself, unless
+# PYTHONDONTWRITEBYTECODE is set (as on our CI machines), when every start of the sonde and
+# the station would compile ~100 modules again (0.2 s each start, measured).
+.venv/bin/python -m compileall -q ground physics protocol firmware_sim tools benchmarks fuzz >/dev/null
 
 if [ "$want_test" = 1 ]; then
   # gpsfake and gpspipe without the desktop weight of gpsd-clients (ECOSYSTEM.md): the
