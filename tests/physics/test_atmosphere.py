@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 import pytest
 
@@ -126,11 +124,9 @@ def test_a_cache_that_does_not_fit_is_not_used(tmp_path) -> None:
         assert _same_values(AtmosphereTable(cache=tmp_path / f"{name}.npz"), AtmosphereTable())
 
 
-@pytest.mark.skipif(os.environ.get("CI") != "true" and not TABLE_CACHE.is_file(),
-                    reason="tools/install.sh has not written the table cache here")
 def test_the_installed_cache_is_used_and_is_ambiances() -> None:
-    # tools/install.sh writes it (CI runs the install): every sonde and station start
-    # loads it instead of importing ambiance and scipy.optimize (0.4 s)
-    assert TABLE_CACHE.is_file()
+    # tools/install.sh writes it (the README's test command runs the install first): every
+    # sonde and station start loads it instead of importing ambiance and scipy.optimize
+    assert TABLE_CACHE.is_file(), f"{TABLE_CACHE} missing: run bash tools/install.sh --test"
     assert standard_table().source == "cache"
     assert _same_values(standard_table(), AtmosphereTable())
