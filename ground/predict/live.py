@@ -46,7 +46,6 @@ from ground.predict.sonde import (
     WindBelow,
     iso_utc,
     long_baseline_drag,
-    long_baseline_drag_sorted,
 )
 from ground.priors import WindProfile, profile_from_rows
 from ground.sonde import SondeParams
@@ -174,11 +173,10 @@ class _Sonde:
     release_pos: tuple[float, float, float] | None = None            # lat, lon, alt
     aircraft_vel: tuple[float, float] | None = None
     estimates: list[WindEstimate] = field(default_factory=list)
-    # the estimates' times and altitudes as floats (the long-baseline drag reads them all
-    # at every prediction: not rebuilt from the estimates each time)
+    # the estimates' times (ascending) and altitudes as floats, for the long-baseline drag
+    # at every prediction (not rebuilt from the estimates each time)
     est_t_s: list[float] = field(default_factory=list)
     est_alt_m: list[float] = field(default_factory=list)
-    est_sorted: bool = True          # est_t_s ascending (the estimates' order: always so far)
     smoothed: list[WindEstimate] | None = None
     predictions: list[ImpactPrediction] = field(default_factory=list)
     landed: ImpactPrediction | None = None
@@ -305,8 +303,6 @@ class LivePredictor:
         if est is None or u.t_s is None:
             return
         s.estimates.append(est)
-        if s.est_t_s and est.t_s < s.est_t_s[-1]:
-            s.est_sorted = False
         s.est_t_s.append(est.t_s)
         s.est_alt_m.append(est.alt_msl_m)
         if s.aircraft_vel is None and len(s.estimates) == 1:
@@ -330,12 +326,8 @@ class LivePredictor:
                                          self.cfg)
         c, c_sigma = est.drag_scale, None
         if self.cfg.long_baseline_drag:
-            if s.est_sorted:
-                lb = long_baseline_drag_sorted(s.est_t_s, s.est_alt_m, self.sonde,
-                                               sigma_alt_m=est.sigma_alt_m)
-            else:
-                lb = long_baseline_drag(np.array(s.est_t_s), np.array(s.est_alt_m),
-                                        self.sonde, sigma_alt_m=est.sigma_alt_m)
+            lb = long_baseline_drag(s.est_t_s, s.est_alt_m, self.sonde,
+                                    sigma_alt_m=est.sigma_alt_m)
             if lb is not None:
                 c, c_sigma = lb[0], min(max(lb[1], 0.005), self.cfg.drag_rel_sigma)
         pred = s.predictor.predict(

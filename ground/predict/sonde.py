@@ -354,7 +354,7 @@ class SondePredictor:
                                 n, prior)
 
 
-def long_baseline_drag(t_s: NDArray[np.float64], alt_msl_m: NDArray[np.float64],
+def long_baseline_drag(t_s: Sequence[float], alt_msl_m: Sequence[float],
                        sonde: SondeParams, *, skip_s: float = 30.0, min_drop_m: float = 300.0,
                        edge_s: float = 5.0, sigma_alt_m: float = 4.0
                        ) -> tuple[float, float] | None:
@@ -369,28 +369,11 @@ def long_baseline_drag(t_s: NDArray[np.float64], alt_msl_m: NDArray[np.float64],
     (``T1 = int dz / v(z)``), gives ``c = (T_obs / T1)^2`` (the descent rate scales as
     ``c^-1/2``). Its error: ``2 sqrt(2) sigma_alt / drop``. None until ``min_drop_m`` of
     descent is covered.
+
+    ``t_s`` ascending (a sonde's estimates always are: the track drops repeated and
+    backward times), a list or an array: the two end windows are found by bisection and only
+    they are read, so a prediction costs the same late in a flight as early.
     """
-    t = np.asarray(t_s, dtype=float)
-    z = np.asarray(alt_msl_m, dtype=float)
-    if t.size < 4:
-        return None
-    sel = t >= t[0] + skip_s
-    if np.count_nonzero(sel) < 4:
-        return None
-    ts, zs = t[sel], z[sel]
-    a = ts <= ts[0] + edge_s
-    b = ts >= ts[-1] - edge_s
-    return _baseline_drag(ts[a], zs[a], ts[b], zs[b], sonde, min_drop_m, sigma_alt_m)
-
-
-def long_baseline_drag_sorted(t_s: Sequence[float], alt_msl_m: Sequence[float],
-                              sonde: SondeParams, *, skip_s: float = 30.0,
-                              min_drop_m: float = 300.0, edge_s: float = 5.0,
-                              sigma_alt_m: float = 4.0) -> tuple[float, float] | None:
-    """:func:`long_baseline_drag` for times in ascending order (lists, as the live predictor
-    keeps them): the two end windows are found by bisection and only they are read, so a
-    prediction costs the same late in a flight as early (the whole history made an array
-    for every prediction was quadratic in the flight's length). Same result, same floats."""
     n = len(t_s)
     if n < 4:
         return None
@@ -399,17 +382,9 @@ def long_baseline_drag_sorted(t_s: Sequence[float], alt_msl_m: Sequence[float],
         return None
     ia = bisect.bisect_right(t_s, t_s[i0] + edge_s, lo=i0)
     ib = bisect.bisect_left(t_s, t_s[-1] - edge_s, lo=i0)
-    return _baseline_drag(np.array(t_s[i0:ia], dtype=float),
-                          np.array(alt_msl_m[i0:ia], dtype=float),
-                          np.array(t_s[ib:], dtype=float), np.array(alt_msl_m[ib:], dtype=float),
-                          sonde, min_drop_m, sigma_alt_m)
-
-
-def _baseline_drag(ta: NDArray[np.float64], za_m: NDArray[np.float64],
-                   tb: NDArray[np.float64], zb_m: NDArray[np.float64], sonde: SondeParams,
-                   min_drop_m: float, sigma_alt_m: float) -> tuple[float, float] | None:
-    """The drag scale and its 1-sigma from the first (a) and last (b) edge windows."""
-    za, zb = float(za_m.mean()), float(zb_m.mean())
+    ta, tb = np.array(t_s[i0:ia], dtype=float), np.array(t_s[ib:], dtype=float)
+    za = float(np.array(alt_msl_m[i0:ia], dtype=float).mean())
+    zb = float(np.array(alt_msl_m[ib:], dtype=float).mean())
     drop = za - zb
     if drop < min_drop_m:
         return None

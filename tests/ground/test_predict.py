@@ -23,13 +23,14 @@ from ground.predict import (
     WindBelow,
     long_baseline_drag,
 )
-from ground.predict.sonde import long_baseline_drag_sorted
 from ground.priors import WindProfile
 from ground.products import build_summary
 from ground.sonde import DEFAULT_SONDE
 from ground.station import Station
 from ground.synthetic import FlightPlan, fly, nmea_chunks
+from physics.atmosphere import standard_table
 from physics.trajectory import DescentBody, Release, fly_from, simulate
+from physics.units import G0_MS2
 from physics.wind import ConstantWind, LinearShear, ProfileWind
 
 BODY = DescentBody(DEFAULT_SONDE.mass_kg, DEFAULT_SONDE.cd_vertical,
@@ -177,19 +178,45 @@ def test_long_baseline_drag_recovers_the_drag_scale() -> None:
 
 
 
+def _baseline_by_masks(t: np.ndarray, z: np.ndarray, *, skip_s: float, edge_s: float,
+                       min_drop_m: float) -> tuple[float, float] | None:
+    """The long-baseline drag as first written (boolean masks over whole arrays): the
+    reference the bisection must reproduce float for float."""
+    if t.size < 4:
+        return None
+    sel = t >= t[0] + skip_s
+    if np.count_nonzero(sel) < 4:
+        return None
+    ts, zs = t[sel], z[sel]
+    a, b = ts <= ts[0] + edge_s, ts >= ts[-1] - edge_s
+    za, zb = float(zs[a].mean()), float(zs[b].mean())
+    if za - zb < min_drop_m:
+        return None
+    dt = float(ts[b].mean() - ts[a].mean())
+    grid = np.linspace(zb, za, 400)
+    rho = standard_table().density_kgm3(grid)
+    s = DEFAULT_SONDE
+    inv_v = np.sqrt(0.5 * rho * s.cdz_az_m2 / (s.mass_kg * G0_MS2))
+    t1 = float(np.sum(0.5 * (inv_v[1:] + inv_v[:-1]) * np.diff(grid)))
+    if not (dt > 0 and t1 > 0):
+        return None
+    return (dt / t1) ** 2, 2.0 * math.sqrt(2.0) * 4.0 / (za - zb)
+
+
 @settings(max_examples=200, deadline=None)
 @given(st.lists(st.floats(0.0, 5.0), min_size=1, max_size=120),
        st.floats(0.0, 40.0), st.floats(0.0, 12.0), st.integers(0, 2**31))
-def test_long_baseline_drag_sorted_is_the_same_floats(steps: list[float], skip_s: float,
-                                                      edge_s: float, seed: int) -> None:
-    # the live predictor's bisection version (ascending times, repeated ones included) gives
-    # exactly what the masks over whole arrays give, None included
+def test_long_baseline_drag_by_bisection_is_the_same_floats(steps: list[float], skip_s: float,
+                                                            edge_s: float, seed: int) -> None:
+    # the bisection over ascending times (repeated ones included; lists as the live
+    # predictor keeps them, or arrays) gives exactly what masks over whole arrays give,
+    # None included
     t = np.cumsum(np.array(steps)) + 1000.0
     z = 4000.0 - 7.0 * (t - t[0]) + np.random.default_rng(seed).normal(0.0, 3.0, t.size)
     kw = {"skip_s": skip_s, "edge_s": edge_s, "min_drop_m": 50.0}
-    want = long_baseline_drag(t, z, DEFAULT_SONDE, **kw)
-    got = long_baseline_drag_sorted(t.tolist(), z.tolist(), DEFAULT_SONDE, **kw)
-    assert got == want
+    want = _baseline_by_masks(t, z, **kw)
+    assert long_baseline_drag(t.tolist(), z.tolist(), DEFAULT_SONDE, **kw) == want
+    assert long_baseline_drag(t, z, DEFAULT_SONDE, **kw) == want
 
 # --- inside the station ---------------------------------------------------------------------
 PLAN = FlightPlan(release_alt_msl_m=2100.0, ground_msl_m=GROUND, ref_lat_deg=35.1,
