@@ -245,7 +245,8 @@ class Session:
         if self._data_end_t is None:
             self._data_end_t = time.monotonic()
 
-    def _data_ended(self, reader: LinkReader | None, read_t: float, chunks: list) -> bool:
+    def _data_ended(self, reader: LinkReader | None, read_t: float,
+                    chunks: list[Chunk]) -> bool:
         end_t = self._data_end_t
         if end_t is None:
             return False

@@ -62,7 +62,6 @@ UPDATE_KINDS = ("sonde", "fix", "rejected", "no_fix", "estimate", "release", "la
 MAX_EVENTS = 200
 
 
-
 @functools.lru_cache(maxsize=256)
 def _ecef_m(lat_deg: float, lon_deg: float, h_m: float) -> tuple[float, float, float]:
     return pymap3d.geodetic2ecef(lat_deg, lon_deg, h_m)
@@ -77,6 +76,7 @@ def geodetic2enu(lat_deg: float, lon_deg: float, h_m: float,
     x1, y1, z1 = pymap3d.geodetic2ecef(lat_deg, lon_deg, h_m)
     x2, y2, z2 = _ecef_m(*ref)
     return pymap3d.uvw2enu(x1 - x2, y1 - y2, z1 - z2, ref[0], ref[1])
+
 
 @dataclass(frozen=True, slots=True)
 class Update:

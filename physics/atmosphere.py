@@ -197,7 +197,8 @@ def _load_cache(path: str | os.PathLike, alt_m: NDArray[np.float64]
             values = {q: np.array(z[q], dtype=np.float64) for q in _QUANTITIES}
     except FileNotFoundError:
         return None, "no cache"
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:  # unreadable, cut, not ours
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+        # unreadable, truncated, or not ours
         return None, f"cache unreadable: {exc}"
     if any(v.shape != alt_m.shape for v in values.values()):
         return None, "cache arrays have the wrong shape"

@@ -197,9 +197,7 @@ class Child:
     def wait(self, timeout_s: float) -> int | None:
         if self.proc is None:
             return None
-        if self.proc.stdin is not None:
-            with contextlib.suppress(OSError):
-                self.proc.stdin.close()
+        self.close_stdin()
         try:
             self.rc = self.proc.wait(timeout_s)
         except subprocess.TimeoutExpired:
