@@ -29,6 +29,7 @@ COMMANDS: tuple[str, ...] = (
     "sonde",
     "ground",
     "replay",
+    "convert",
     "hub",
     "review",
     "carp",

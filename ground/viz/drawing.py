@@ -275,9 +275,12 @@ class Drawing:
             ("landing", style.LANDING_COLOR),
         ]
         if state[4]:
-            how = f" ({' then '.join(methods)})" if methods else ""
-            entries += [(f"predicted landing{how}", style.PREDICTED_COLOR),
-                        ("earlier predictions: paler", style.PREDICTED_OLD_COLOR),
+            # one line per method (in the order they took over): a key's panel is narrow
+            entries.append(("predicted landing" + (", by:" if methods else ""),
+                            style.PREDICTED_COLOR))
+            entries += [(f"  {i}. {m}", style.PREDICTED_COLOR)
+                        for i, m in enumerate(methods, start=1)]
+            entries += [("earlier predictions: paler", style.PREDICTED_OLD_COLOR),
                         ("ring: 90 % of landings", style.PREDICTED_COLOR),
                         ("faint rings: from higher up", style.PREDICTED_OLD_COLOR)]
             if NO_WIND_METHOD in methods:

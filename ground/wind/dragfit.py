@@ -9,13 +9,19 @@ horizontal drag area to the sonde file's - while the wind it decays to is nearly
 
 :func:`fit_transient` fits, by nonlinear least squares (``scipy.optimize.least_squares``,
 soft-L1 loss against the odd glitch), the measured GPS velocities of the first ``window_s``
-of the descent with that equation integrated from an unknown initial velocity, through a wind
-linear in time (2 x 2 parameters), with ``ln r``; the vertical state (altitude for the
-density, descent rate for V, the drag scale ``c`` calibrated on the steady descent) is the
+of the descent with that equation integrated from an unknown initial velocity, with ``ln r``,
+through a wind that is a function of height: linear in the depth below the fit's start
+(2 x 2 parameters; the fall rate changes through the transient, so a wind linear in *time*
+is not a wind linear in height, and fitting one biased ``r`` by 7-10 % on real soundings'
+shear), and, when the data demand it, bending at knots every ``knot_spacing_m`` from
+``first_knot_m`` down (a sonde falling through a shear layer's edge in those seconds): that
+wind is taken when its residuals pay for the extra parameters (the Bayesian information
+criterion). The vertical state (altitude for the depth and the density, descent rate for V,
+the drag scale ``c`` calibrated on the steady descent) is the
 smoother's. A prior ``ln r ~ N(0, ln 2)`` says the sonde file is right to a factor of two.
 The uncertainty of ``ln r`` is the fit's (its covariance, scaled by the residuals' reduced
 chi-square when above 1) combined with the model's: the change of ``ln r`` when the wind is
-let curve (a quadratic in time), when the fit starts one fix later (eq. 1 holds from the
+let curve (a quadratic in depth), when the fit starts one fix later (eq. 1 holds from the
 start on, a canopy still opening does not), and between every other fix and the rest. A fit that tells ``r`` no better than half the
 prior's width is not used either. Without a transient
 (data that begin in steady descent, or no GPS velocity), or when the transient does not
@@ -55,6 +61,9 @@ class DragFitConfig:
     of ``r``."""
 
     window_s: float = 30.0
+    #: the wind's knots (m below the fit's start), when it bends; 0 spacing: never
+    first_knot_m: float = 100.0
+    knot_spacing_m: float = 80.0
     step_s: float = 0.05
     min_transient_ms: float = 8.0
     max_residual_ms: float = 0.5
@@ -99,7 +108,8 @@ class _Transient:
     """The integration of seed eq. 1 over the window for given parameters."""
 
     def __init__(self, t0: float, t_end: float, step_s: float,
-                 smoothed: Sequence[WindEstimate], sonde: SondeParams) -> None:
+                 smoothed: Sequence[WindEstimate], sonde: SondeParams,
+                 knots_m: Sequence[float] = ()) -> None:
         from physics.atmosphere import standard_table
 
         self.t0 = t0
@@ -107,6 +117,12 @@ class _Transient:
         self.grid = np.arange(t0, t_end + 1e-9, step_s)
         ts = np.array([e.t_s for e in smoothed])
         z = np.interp(self.grid, ts, [e.alt_msl_m for e in smoothed])
+        #: the depth below the window's start (m, the smoothed altitude): the wind's axis
+        self.depth_m = z[0] - z
+        #: the wind's knots (m below the start) inside the window, and their ramps
+        self.knots_m = [k for k in knots_m if k < self.depth_m[-1] - _KNOT_MARGIN_M]
+        #: the wind's shape functions beyond the straight line: a ramp per knot
+        self._basis = [np.maximum(self.depth_m - k, 0.0) for k in self.knots_m]
         self.vz = np.interp(self.grid, ts, [e.climb_ms for e in smoothed]).tolist()
         c = np.interp(self.grid, ts, [e.drag_scale for e in smoothed])
         #: the mean drag scale over the window (the vertical calibration, seed eq. 2)
@@ -122,9 +138,8 @@ class _Transient:
         decay the vertical does not share (a receiver's velocity filter settling, a canopy
         not yet open) is no drag transient."""
         oe, on = self.velocities(p, False)
-        w0e, w0n, w1e, w1n = p[0], p[1], p[2], p[3]
-        dt = self.grid - self.t0
-        he, hn = oe - (w0e + w1e * dt), on - (w0n + w1n * dt)
+        we, wn = self.wind(p, False)
+        he, hn = oe - we, on - wn
         vz = self.vz[0]
         err = []
         h = self.h
@@ -137,25 +152,54 @@ class _Transient:
             vz = -G0_MS2 / lam + (vz + G0_MS2 / lam) * e if lam > 1e-9 else vz - G0_MS2 * h
         return float(np.sqrt(np.mean(np.square(err))))
 
+    def n_params(self, curved: bool) -> int:
+        """The number of parameters: the wind's (linear, [quadratic,] one slope change per
+        knot, east and north each), the initial velocity's two and ``ln r``."""
+        return 4 + (2 if curved else 0) + 2 * len(self._basis) + 3
+
+    def scales(self, curved: bool) -> list[float]:
+        """Typical sizes of the parameters (``least_squares``'s ``x_scale``)."""
+        return ([1.0, 1.0, 0.01, 0.01] + ([1e-4, 1e-4] if curved else [])
+                + [0.01, 0.01] * len(self.knots_m) + [1.0, 1.0, 0.1])
+
+    def wind(self, p: np.ndarray, curved: bool) -> tuple[np.ndarray, np.ndarray]:
+        """East, north wind on the grid, a function of the depth ``d`` below the window's
+        start (the wind is a field in altitude; the sonde's fall rate changes through the
+        transient, so a wind linear in time is not one linear in height): linear in ``d``
+        (``p[0:4]`` = w0e, w0n, w1e, w1n), with a quadratic term (``p[4:6]``) when
+        ``curved``, and a change of slope at each knot (the next pairs: a wind that bends
+        as the sonde falls through a shear layer's edge)."""
+        d = self.depth_m
+        we = p[0] + p[2] * d
+        wn = p[1] + p[3] * d
+        j = 4
+        if curved:
+            we = we + p[4] * d * d
+            wn = wn + p[5] * d * d
+            j = 6
+        for shape in self._basis:
+            we = we + p[j] * shape
+            wn = wn + p[j + 1] * shape
+            j += 2
+        return we, wn
+
     def velocities(self, p: np.ndarray, curved: bool) -> tuple[np.ndarray, np.ndarray]:
-        """East, north sonde velocity on the grid; ``p`` = (w0e, w0n, w1e, w1n[, w2e, w2n],
-        v0e, v0n, ln r)."""
-        w0e, w0n, w1e, w1n = p[0], p[1], p[2], p[3]
-        w2e, w2n = (p[4], p[5]) if curved else (0.0, 0.0)
+        """East, north sonde velocity on the grid; ``p`` = (the wind's parameters
+        (:meth:`wind`), v0e, v0n, ln r)."""
         v_e, v_n, lr = p[-3], p[-2], p[-1]
         r = math.exp(lr)
-        h, t0 = self.h, self.t0
+        h = self.h
         n = len(self.grid)
         oe = np.empty(n)
         on = np.empty(n)
-        grid, vz, kf = self.grid.tolist(), self.vz, self.kf
+        we_a, wn_a = self.wind(p, curved)
+        wes, wns = we_a.tolist(), wn_a.tolist()
+        vz, kf = self.vz, self.kf
         exp, sqrt = math.exp, math.sqrt
         for i in range(n):
             oe[i] = v_e
             on[i] = v_n
-            dt = grid[i] - t0
-            we = w0e + dt * (w1e + dt * w2e)
-            wn = w0n + dt * (w1n + dt * w2n)
+            we, wn = wes[i], wns[i]
             de, dn = v_e - we, v_n - wn
             e = exp(-kf[i] * r * sqrt(de * de + dn * dn + vz[i] * vz[i]) * h)
             v_e, v_n = we + de * e, wn + dn * e
@@ -196,23 +240,35 @@ def fit_transient(history: FilterHistory, smoothed: Sequence[WindEstimate],
     vmn = np.array([m.vel_n_ms for m in recs])
     sig = np.array([m.sigma_vel_ms or history.config.sigma_vel_ms for m in recs])
     model = _Transient(t0, float(tm[-1]), cfg.step_s, smoothed, sonde)
+    knots = (np.arange(cfg.first_knot_m, model.depth_m[-1], cfg.knot_spacing_m).tolist()
+             if cfg.knot_spacing_m > 0 else [])
     idx = np.minimum(np.round((tm - t0) / cfg.step_s).astype(int), len(model.grid) - 1)
 
-    def residuals(p: np.ndarray, curved: bool) -> np.ndarray:
-        oe, on = model.velocities(p, curved)
+    def residuals(p: np.ndarray, m: _Transient, curved: bool) -> np.ndarray:
+        oe, on = m.velocities(p, curved)
         return np.concatenate([(oe[idx] - vme) / sig, (on[idx] - vmn) / sig,
                                [p[-1] / cfg.prior_ln_sigma]])
 
     lo, hi = math.log(cfg.ratio_bounds[0]), math.log(cfg.ratio_bounds[1])
 
-    def fit(p0: list[float], curved: bool):  # noqa: ANN202 - scipy OptimizeResult
-        scale = [1.0, 1.0, 0.01, 0.01] + ([1e-3, 1e-3] if curved else []) + [1.0, 1.0, 0.1]
+    def fit(p0: list[float], m: _Transient, curved: bool):  # noqa: ANN202 - OptimizeResult
         p0[-1] = min(max(p0[-1], lo), hi)
-        return least_squares(residuals, p0, args=(curved,), x_scale=scale, loss="soft_l1",
-                             f_scale=3.0, bounds=([-np.inf] * (len(p0) - 1) + [lo],
-                                                  [np.inf] * (len(p0) - 1) + [hi]))
+        return least_squares(residuals, p0, args=(m, curved), x_scale=m.scales(curved),
+                             loss="soft_l1", f_scale=3.0,
+                             bounds=([-np.inf] * (len(p0) - 1) + [lo],
+                                     [np.inf] * (len(p0) - 1) + [hi]))
 
-    lin = fit([vme[-1], vmn[-1], 0.0, 0.0, vme[0], vmn[0], 0.0], False)
+    straight = fit([vme[-1], vmn[-1], 0.0, 0.0, vme[0], vmn[0], 0.0], model, False)
+    lin = straight
+    # the wind straight in depth, or bending at the knots if its residuals pay for that
+    # (the Bayesian information criterion)
+    bent_model = _Transient(t0, float(tm[-1]), cfg.step_s, smoothed, sonde, knots)
+    extra = bent_model.n_params(False) - len(straight.x)
+    if extra:
+        bent = fit(list(straight.x[:4]) + [0.0] * extra + list(straight.x[4:]), bent_model,
+                   False)
+        if _bic(bent.fun[:-1], len(bent.x)) < _bic(straight.fun[:-1], len(straight.x)):
+            model, lin = bent_model, bent
     p = lin.x
     airspeed0 = math.hypot(p[-3] - p[0], p[-2] - p[1])
     oe, on = model.velocities(p, False)
@@ -230,8 +286,9 @@ def fit_transient(history: FilterHistory, smoothed: Sequence[WindEstimate],
     if vmis > cfg.max_vertical_mismatch_ms:
         return unobserved(sonde, f"the descent rate does not follow the fitted transient "
                                  f"(RMS {vmis:.1f} m/s)", cfg)
-    cur = fit(list(p[:4]) + [0.0, 0.0] + list(p[4:]), True)
-    res = lin.fun[:-1]
+    # the shape's own uncertainty: ln r with the wind let curve as well
+    alt = fit(list(p[:4]) + [0.0, 0.0] + list(p[4:]), model, True).x
+    res = lin.fun[:2 * len(idx)]
     dof = max(len(res) - len(p), 1)
     chi2 = float(res @ res) / dof
     try:
@@ -246,7 +303,7 @@ def fit_transient(history: FilterHistory, smoothed: Sequence[WindEstimate],
     # ... and every other fix gives it again (a sampling the law does not care about)
     even = _refit(p, np.arange(0, n, 2), idx, vme, vmn, sig, model, cfg)
     odd = _refit(p, np.arange(1, n, 2), idx, vme, vmn, sig, model, cfg)
-    ln_sigma = math.sqrt(formal ** 2 + (cur.x[-1] - p[-1]) ** 2 + (later - p[-1]) ** 2
+    ln_sigma = math.sqrt(formal ** 2 + (alt[-1] - p[-1]) ** 2 + (later - p[-1]) ** 2
                          + 0.25 * (even - odd) ** 2)
     if ln_sigma > 0.5 * cfg.prior_ln_sigma:
         return unobserved(sonde, f"the transient tells the drag only to a factor "
@@ -258,6 +315,17 @@ def fit_transient(history: FilterHistory, smoothed: Sequence[WindEstimate],
                         observed=True, initial_airspeed_ms=airspeed0, points=len(recs),
                         residual_ms=rms)
 
+
+def _bic(residuals: np.ndarray, k: int) -> float:
+    """The Bayesian information criterion of a least-squares fit with ``k`` parameters, its
+    noise scale unknown (``n ln(RSS / n) + k ln n``; the GPS noise is not known)."""
+    n = len(residuals)
+    rss = max(float(residuals @ residuals), 1e-300)
+    return n * math.log(rss / n) + k * math.log(n)
+
+
+#: A knot closer than this to the window's deepest point has no data below it to bend.
+_KNOT_MARGIN_M = 20.0
 
 #: How close to a bound of ln r a fit counts as having run to it.
 _BOUND_MARGIN = 0.1
@@ -276,9 +344,9 @@ def _refit(p: np.ndarray, keep: np.ndarray, idx: np.ndarray, vme: np.ndarray,
                                [q[-1] / cfg.prior_ln_sigma]])
 
     lo, hi = math.log(cfg.ratio_bounds[0]), math.log(cfg.ratio_bounds[1])
-    sol = least_squares(res, list(p), x_scale=[1.0, 1.0, 0.01, 0.01, 1.0, 1.0, 0.1],
-                        loss="soft_l1", f_scale=3.0,
-                        bounds=([-np.inf] * 6 + [lo], [np.inf] * 6 + [hi]))
+    sol = least_squares(res, list(p), x_scale=model.scales(False), loss="soft_l1",
+                        f_scale=3.0, bounds=([-np.inf] * (len(p) - 1) + [lo],
+                                             [np.inf] * (len(p) - 1) + [hi]))
     return float(sol.x[-1])
 
 

@@ -535,7 +535,9 @@ def test_a_prediction_without_wind_draws_no_ellipse(tmp_path) -> None:
     keys = [t for t in column(data["/key/map"], "Points2D:labels")]
     assert any("no wind yet" in lab for k in keys for lab in k)
     then = sonde[n].prediction.method     # the method that took over once wind was measured
-    assert any(f"(no_wind_yet then {then}" in lab for k in keys for lab in k)
+    # the methods one per line, in the order they took over
+    assert any(k[k.index("  1. no_wind_yet") + 1] == f"  2. {then}" for k in keys
+               if "  1. no_wind_yet" in k)
 
 
 def test_the_map_title_names_the_carp_only_when_there_is_one(tmp_path) -> None:

@@ -23,7 +23,7 @@ from ground.wind.evaluate import GpsErrorModel, synthetic_epochs, truth_profile
 from ground.wind.postflight import post_flight
 from ground.wind.realdrops import score_rows
 from physics.trajectory import DescentBody, Release, simulate
-from physics.wind import LinearShear
+from physics.wind import LinearShear, TabulatedWind
 
 REF = (35.0, -117.0, 0.0)
 WIND = LinearShear(0.0, 2.0, -1.0, 0.012, -0.009)
@@ -88,6 +88,27 @@ def test_the_release_transient_measures_the_horizontal_drag(true_cd):
     # the GPS of these flights (GpsErrorModel: 0.1 m/s per component) as learnt
     assert pf.noise.sigma["velocity"] == pytest.approx(0.1, rel=0.25)
 
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_the_drag_is_measured_through_a_shear_layer_below_the_release(seed):
+    # the wind turns 120 m below the release (0.05 1/s of shear above it, a real sounding's
+    # strength): within the fitted window the sonde falls from 0 to 6 m/s, so the wind it
+    # crosses is linear in height, not in time, and bends at the layer's edge.
+    # Truth: physics.trajectory.simulate with the file's CDx 0.30; 27 such flights
+    # (3 layer depths, 3 turns, 3 seeds) measured 0.27-0.31
+    s = DEFAULT_SONDE
+    wind = TabulatedWind([0.0, 880.0, REL_M], [2.0, 0.0, -4.0], [-1.0, 2.0, 8.0])
+    body = DescentBody(s.mass_kg, s.cd_vertical, s.reference_area_m2, s.cd_horizontal,
+                       s.horizontal_area_m2)
+    tr = simulate(body, Release(alt_msl_m=REL_M, heading_deg=30.0, airspeed_kias=130.0), wind,
+                  ground_msl_m=0.0, dt_s=0.1)
+    ep = synthetic_epochs(tr.t_s[::10], tr.pos_m[::10, 0], tr.vel_ms[::10, 0], REF,
+                          np.random.default_rng(seed), GpsErrorModel())
+    d = _post(ep)[0].drag
+    assert d.observed
+    assert abs(d.cd_horizontal - s.cd_horizontal) <= 0.04
+    assert abs(d.cd_horizontal - s.cd_horizontal) <= 3.0 * d.cd_horizontal_sigma
 
 def test_without_a_transient_the_file_drag_stands_with_its_uncertainty():
     # the data begin in steady descent; the true drag 0.45 is within the file's factor of 2

@@ -1,0 +1,75 @@
+"""``chutewind convert``: every real drop format we read, as the GGA+RMC NMEA a plain GPS sonde
+sends. The bytes are the library's (:func:`ground.sources.gps_nmea.gps_epochs`, itself checked
+against pynmea2 in tests/ground/test_gps_nmea.py); here: the format is recognised from the
+content, each sentence is what pynmea2 reads back (``check=True``), the file flies through
+``chutewind ground``, and mistakes are one line, exit 2, with no output file touched."""
+
+from __future__ import annotations
+
+import json
+
+import pynmea2
+import pytest
+
+from ground.sources.avaps import read_dfile
+from ground.sources.gps_nmea import gps_epochs, nmea_lines
+from tools.cli import main
+
+RSS903 = "dropsonde_rss903_2008/D20080815_172011_P.1.gz"
+FILES = {  # file under tests/data -> the kind convert must recognise
+    RSS903: "dfile",
+    "dropsonde_rss903_2008/D20080815_172011_PQC.eol.gz": "eol",
+    "dropsonde_qc_eurec4a/D20200122_152800QC.nc": "aspen_nc",
+    "dropsonde/D20240811_173334QC.csv": "aspen_csv",
+}
+
+
+@pytest.mark.parametrize("name", sorted(FILES))
+def test_each_format_becomes_plain_gga_rmc(name, data_dir, tmp_path, capsys):
+    out = tmp_path / "drop.nmea"
+    assert main(["convert", str(data_dir / name), "--out", str(out), "--rate-hz", "1"]) == 0
+    assert f"({FILES[name]})" in capsys.readouterr().err
+    lines = out.read_text("ascii").splitlines()
+    kinds = [pynmea2.parse(x, check=True).sentence_type for x in lines]
+    assert set(kinds) == {"GGA", "RMC"} and kinds[0::2] == ["GGA"] * (len(kinds) // 2)
+    times = [pynmea2.parse(x).timestamp for x in lines[0::2]]
+    gaps = {(b.hour * 3600 + b.minute * 60 + b.second) - (a.hour * 3600 + a.minute * 60
+                                                         + a.second)
+            for a, b in zip(times[:-1], times[1:], strict=True)}
+    assert min(gaps) >= 1  # 1 Hz: never two epochs within a second
+
+
+def test_the_bytes_are_the_librarys_conversion(data_dir, tmp_path):
+    out = tmp_path / "drop.nmea"
+    assert main(["convert", str(data_dir / RSS903), "--out", str(out)]) == 0
+    snd = read_dfile(data_dir / RSS903)
+    own = [e for e in snd.epochs if snd.sonde_id is None or e.source == snd.sonde_id]
+    want = b"".join(b"".join(nmea_lines(e)) for e in gps_epochs(own, 2.0, velocity="record"))
+    assert out.read_bytes() == want
+
+
+def test_the_converted_drop_flies_through_the_station(data_dir, tmp_path):
+    nmea = tmp_path / "drop.nmea"
+    assert main(["convert", str(data_dir / RSS903), "--out", str(nmea), "--rate-hz", "1"]) == 0
+    fd = tmp_path / "flight"
+    assert main(["ground", "--source", str(nmea), "--ground-msl", "0", "--no-predict",
+                 "--quiet", "--flight-dir", str(fd)]) == 0
+    s = json.loads((fd / "summary.json").read_text())["sondes"][0]
+    assert s["release"] is not None and s["wind"]["profile_bins"] > 50
+
+
+@pytest.mark.parametrize(("source", "argv", "message"), [
+    (RSS903, ["--rate-hz", "0"], "--rate-hz"),
+    (RSS903, ["--talker", "g1"], "--talker"),
+    ("dropsonde/D20240811_173334QC.csv", ["--velocity", "record"], "records no GPS velocity"),
+    ("SOURCES.md", [], "none of the drop formats"),
+    ("no_such_file.4", [], "no such file"),
+])
+def test_mistakes_are_one_line_and_touch_no_output(source, argv, message, data_dir, tmp_path,
+                                                   capsys):
+    out = tmp_path / "out.nmea"
+    out.write_bytes(b"kept")
+    rc = main(["convert", str(data_dir / source), "--out", str(out), *argv])
+    err = capsys.readouterr().err
+    assert rc == 2 and message in err and len(err.strip().splitlines()) == 1
+    assert out.read_bytes() == b"kept"

@@ -1,0 +1,120 @@
+"""``chutewind convert FILE --out F.nmea``: a recorded drop as a plain GPS sonde would send it.
+
+Thin front end over :mod:`ground.sources.gps_nmea`: GGA + RMC NMEA at ``--rate-hz`` (1 or
+2 Hz: what a plain GPS sonde gives a ground station), from any recorded track we read:
+
+- an AVAPS D-file (``D*.N``, plain or gzipped): the drop's own sonde's fixes from power-on
+  to the surface, with the record's GPS velocity (``--velocity record``);
+- an ASPEN QC netCDF (``*QC.nc``), an ASPEN QC CSV export or an NCAR EOL file (``*.eol``,
+  plain or gzipped): the QC'd GPS track, its velocity derived from the track
+  (``--velocity track``: they carry no GPS velocity).
+
+The output reads back with ``chutewind ground --source F.nmea`` (each epoch's own time of day).
+See docs/cli.md ("convert") and docs/winds.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+#: What ``--velocity`` may say; ``auto``: the record's where it has one, else the track's.
+VELOCITY_CHOICES = ("auto", "record", "track")
+#: The input kinds, as :func:`input_kind` names them.
+INPUT_KINDS = ("dfile", "aspen_nc", "aspen_csv", "eol")
+
+
+def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "convert", help="a recorded drop (AVAPS D-file, ASPEN QC netCDF/CSV, EOL) as the "
+                        "GGA+RMC NMEA a plain GPS sonde would send",
+        description="Turn a recorded drop into the NMEA a plain GPS sonde would print: GGA "
+                    "(position, altitude MSL) and RMC (speed over ground, course) once per "
+                    "epoch, nothing else. Fly it through the station with chutewind ground "
+                    "--source OUT.")
+    p.add_argument("source", metavar="FILE",
+                   help="an AVAPS D-file, an ASPEN QC netCDF or CSV, or an EOL file")
+    p.add_argument("--out", metavar="F.nmea", required=True,
+                   help="the NMEA file to write ('-': standard output)")
+    p.add_argument("--rate-hz", metavar="HZ", type=float, default=2.0,
+                   help="the receiver's output rate (default 2)")
+    p.add_argument("--velocity", choices=VELOCITY_CHOICES, default="auto",
+                   help="speed and course from the record's GPS velocity or derived from the "
+                        "track (default auto: the record's where the format has one)")
+    p.add_argument("--talker", default="GP", help="NMEA talker id (default GP)")
+    return p
+
+
+def input_kind(path: Path) -> str:
+    """One of :data:`INPUT_KINDS` for an existing file, from its content (GroundError for
+    a file of none of them)."""
+    from ground.errors import GroundError
+    from ground.sources.avaps import looks_like_dfile, read_maybe_gzip
+
+    data = read_maybe_gzip(path)
+    head = data[:65536]
+    if head.startswith((b"CDF\x01", b"CDF\x02", b"\x89HDF")):
+        return "aspen_nc"
+    if looks_like_dfile(head):
+        return "dfile"
+    text = head.decode("latin-1")
+    if "Data Type/Direction" in text:
+        return "eol"
+    if text.startswith("# ASPEN") or "gpsalt[meters]" in text:
+        return "aspen_csv"
+    raise GroundError(f"{path} is none of the drop formats convert reads (AVAPS D-file, ASPEN "
+                      "QC netCDF or CSV, EOL)", data=str(path))
+
+
+def read_track(path: Path, kind: str, velocity: str):  # noqa: ANN201 - list[Epoch], str
+    """The recorded epochs of ``path`` and the velocity source to use with them."""
+    from ground.errors import GroundError
+    from ground.sources.aspen_nc import read_aspen_netcdf
+    from ground.sources.avaps import read_aspen_qc_csv, read_dfile
+    from ground.sources.eol import read_eol
+
+    if kind == "dfile":
+        snd = read_dfile(path)
+        epochs = [e for e in snd.epochs if snd.sonde_id is None or e.source == snd.sonde_id]
+        return epochs, "record" if velocity == "auto" else velocity
+    reader = {"aspen_nc": read_aspen_netcdf, "aspen_csv": read_aspen_qc_csv,
+              "eol": read_eol}[kind]
+    if velocity == "record":
+        raise GroundError(f"{path.name} ({kind}) records no GPS velocity: use --velocity track "
+                          "or auto", data=str(path))
+    return reader(path).track_epochs(), "track"
+
+
+def run(args: argparse.Namespace) -> int:
+    from ground.sources.gps_nmea import gps_epochs, nmea_lines
+    from tools.errors import UsageError
+
+    src = Path(args.source)
+    if not src.is_file():
+        raise UsageError(f"no such file: {src}")
+    if not (args.rate_hz > 0 and args.rate_hz <= 20):
+        raise UsageError(f"--rate-hz must be in (0, 20], got {args.rate_hz:g}")
+    if len(args.talker) != 2 or not args.talker.isalpha() or not args.talker.isupper():
+        raise UsageError(f"--talker must be two capital letters, got {args.talker!r}")
+    out = None if args.out == "-" else Path(args.out)
+    if out is not None and (out.resolve() == src.resolve() or out.is_dir()):
+        raise UsageError(f"--out {out} would overwrite the input or is a folder")
+    kind = input_kind(src)
+    epochs, vel = read_track(src, kind, args.velocity)
+    fixes = gps_epochs(epochs, args.rate_hz, velocity=vel)
+    if not fixes:
+        raise UsageError(f"{src.name}: no 3-D fix with a time to convert")
+    data = b"".join(b"".join(nmea_lines(e, args.talker)) for e in fixes)
+    if out is None:
+        sys.stdout.buffer.write(data)
+        sys.stdout.buffer.flush()
+    else:
+        tmp = out.with_name(out.name + ".part")
+        tmp.write_bytes(data)
+        tmp.replace(out)
+    t0, t1 = fixes[0].time_utc_s, fixes[-1].time_utc_s
+    print(f"chutewind convert: {src.name} ({kind}) -> {args.out}: {len(fixes)} epochs at "
+          f"{args.rate_hz:g} Hz over {t1 - t0:.0f} s (GGA+RMC, velocity from the {vel})",
+          file=sys.stderr)
+    return 0
