@@ -97,7 +97,7 @@ PRODUCTS_PER_CHORE = 8
 #: Keepalive of a hub's connection (s): a hub that hangs is declared dead by the broker
 #: (its last will) after 1.5 of them.
 HUB_KEEPALIVE_S = 2
-HUB_CLIENT = ClientConfig(keepalive_s=HUB_KEEPALIVE_S, session_expiry_s=60)
+HUB_CLIENT = ClientConfig(keepalive_s=HUB_KEEPALIVE_S, session_expiry_s=60, batched_io=True)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 import paho.mqtt.client as mqtt
+from paho.mqtt import _packet as paho_packet
 from paho.mqtt.packettypes import PacketTypes
 from paho.mqtt.properties import Properties
 
@@ -70,6 +71,10 @@ class ClientConfig:
     reconnect_max_s: float = 4.0
     session_expiry_s: int = 0
     max_inflight: int = 100
+    #: the socket read in large blocks and written once per pass of :class:`ClientLoop`
+    #: (:class:`BatchedClient`: a client that reads and acknowledges thousands of messages
+    #: a second); off, every packet is read with its own system calls and sent at once
+    batched_io: bool = False
 
 
 def client_id(role: str, name: str) -> str:
@@ -87,7 +92,8 @@ def new_client(spec: MqttSpec, auth: MqttAuth | None, cid: str, *,
     ``will``: (topic, payload) published retained at QoS 1 by the broker when the client
     dies without disconnecting. LinkError for a CA file that cannot be read."""
     cfg = config if config is not None else ClientConfig()
-    c = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, client_id=cid, protocol=mqtt.MQTTv5)
+    cls = BatchedClient if cfg.batched_io else mqtt.Client
+    c = cls(mqtt.CallbackAPIVersion.VERSION2, client_id=cid, protocol=mqtt.MQTTv5)
     # an exception in one of our callbacks is logged by paho instead of ending its thread
     c.suppress_exceptions = True
     c.reconnect_delay_set(cfg.reconnect_min_s, cfg.reconnect_max_s)  # type: ignore[arg-type]
@@ -109,6 +115,107 @@ def new_client(spec: MqttSpec, auth: MqttAuth | None, cid: str, *,
     if will is not None:
         c.will_set(will[0], will[1], qos=1, retain=True)
     return c
+
+
+#: Bytes a :class:`BatchedClient` asks the socket for at once (a few hundred messages).
+RECV_BYTES = 65_536
+#: Packets read between two writes of what they made (a :class:`BatchedClient`'s QoS 1
+#: acknowledgements): well within the broker's window of unacknowledged messages per client
+#: (``max_inflight_messages`` 100, tools/broker.py), so the broker never waits for them.
+FLUSH_EVERY = 32
+
+
+class _LeanProperties(Properties):
+    """paho's MQTT 5 properties of a received PUBLISH, made without paho's per-instance
+    tables: ``Properties.__init__`` builds its tables of every property name and type (two
+    dictionaries of 27 entries, a list, 40 ``list.index`` calls) and clears each name again -
+    measured about 20 us, the largest part of paho's cost per received message - where
+    these are read from one instance made once. The same class, the same methods and
+    values: only where its constant tables live differs."""
+
+    _tables = Properties(PacketTypes.PUBLISH)
+    types = _tables.types
+    names = _tables.names
+    properties = _tables.properties
+
+    def __init__(self, packetType: int) -> None:  # noqa: N803 - paho's name
+        object.__setattr__(self, "packetType", packetType)
+
+
+class BatchedClient(mqtt.Client):
+    """paho's client with its socket I/O batched (:attr:`ClientConfig.batched_io`).
+
+    paho 2.2 reads a packet with three system calls (its first byte, its length byte by
+    byte, the rest) and writes every packet it makes at once - a subscriber at QoS 1 sends
+    one acknowledgement per message, and on a busy machine every send is a point where the
+    woken broker takes the processor. Here the socket is read :data:`RECV_BYTES` at a time
+    and paho parses from that block; what paho writes is held and sent by :meth:`flush`,
+    which :class:`ClientLoop` calls after every :data:`FLUSH_EVERY` packets read and at the
+    end of each pass - so the acknowledgements of a batch leave in one write. Nothing else
+    changes: the same packets, in the same order, and what paho resends after a reconnect
+    (held bytes of a broken connection are dropped with it, as the kernel's would be).
+    A received PUBLISH's MQTT 5 properties are made as :class:`_LeanProperties`. It
+    overrides paho's socket primitives ``_sock_recv``, ``_sock_send`` and ``_sock_close``
+    and wraps ``_handle_publish`` (paho-mqtt 2.x; tests/net run it against Mosquitto)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._rbuf = b""
+        self._rpos = 0
+        self._wbuf = bytearray()
+
+    def _handle_publish(self) -> Any:
+        # paho's decode_publish makes the message's properties with its module's Properties
+        saved = paho_packet.Properties
+        paho_packet.Properties = _LeanProperties
+        try:
+            return super()._handle_publish()
+        finally:
+            paho_packet.Properties = saved
+
+    def buffered(self) -> int:
+        """Bytes read from the socket that paho has yet to parse."""
+        return len(self._rbuf) - self._rpos
+
+    def _sock_recv(self, bufsize: int) -> bytes:
+        if self._rpos >= len(self._rbuf):
+            data = super()._sock_recv(RECV_BYTES)
+            if not data:
+                return data
+            self._rbuf, self._rpos = data, 0
+        i = self._rpos
+        out = self._rbuf[i:i + bufsize]
+        self._rpos = i + len(out)
+        return out
+
+    def _sock_send(self, buf: bytes | bytearray) -> int:
+        if self._sock is None:
+            raise ConnectionError("self._sock is None")
+        self._wbuf += buf
+        return len(buf)
+
+    def want_write(self) -> bool:
+        return bool(self._wbuf) or super().want_write()
+
+    def flush(self) -> None:
+        """Send what paho wrote; what the socket does not take now stays for the next
+        flush (``want_write`` says so). A broken connection is paho's to find (its next
+        read or keepalive)."""
+        while self._wbuf and self._sock is not None:
+            try:
+                n = super()._sock_send(self._wbuf)
+            except BlockingIOError:
+                return
+            except OSError:
+                self._wbuf.clear()
+                return
+            del self._wbuf[:n]
+
+    def _sock_close(self) -> None:
+        self.flush()                  # a DISCONNECT paho just wrote goes out first
+        self._wbuf.clear()
+        self._rbuf, self._rpos = b"", 0
+        super()._sock_close()
 
 
 def _no_delay(client: mqtt.Client, userdata: Any, sock: Any) -> None:
@@ -140,6 +247,7 @@ class ClientLoop:
         self.client = client
         self.spec = spec
         self.read_batch = int(read_batch)
+        self._batched = isinstance(client, BatchedClient)
         self.backoff = Backoff(cfg.reconnect_min_s, cfg.reconnect_max_s)
         client.connect_timeout = connect_timeout_s
         props = Properties(PacketTypes.CONNECT)
@@ -202,6 +310,8 @@ class ClientLoop:
                 self._wait([], min(timeout_s, self.backoff.wait_s()))
                 return 0
         pending = sock.pending() if hasattr(sock, "pending") else 0
+        if self._batched:
+            pending += c.buffered()  # type: ignore[attr-defined]
         ready_r, ready_w = self._wait([sock], 0.0 if pending else timeout_s,
                                       write=[sock] if c.want_write() else [])
         n = self._read_all(sock, self.read_batch) if sock in ready_r or pending else 0
@@ -209,7 +319,14 @@ class ClientLoop:
             c.loop_write()
         if c.socket() is not None:
             c.loop_misc()
+        self.flush()
         return n
+
+    def flush(self) -> None:
+        """Send what the client holds (a :class:`BatchedClient`; nothing to do otherwise:
+        paho wrote it at once)."""
+        if self._batched:
+            self.client.flush()  # type: ignore[attr-defined]
 
     def _wait(self, read: list, timeout_s: float, write: list | None = None
               ) -> tuple[list, list]:
@@ -237,6 +354,8 @@ class ClientLoop:
             if self.packets == before:
                 return n
             n += 1
+            if self._batched and n % FLUSH_EVERY == 0:
+                c.flush()  # type: ignore[attr-defined]
         return n
 
     def close(self, settle_s: float = 0.5) -> None:
