@@ -26,6 +26,8 @@ Figures, per run (2 hubs, then 1 hub, the same receptions):
   time per copy read (``time.process_time``: far less sensitive to the machine's load than
   the latency; whole, and before the end's finishing of the sondes), and the fixes per second it merged and ran through the core - the unit of
   docs/network.md's multi-machine plan;
+- what the machine's cores did during the replay (``cpu_during_replay``): the CPU seconds
+  of the load generator, of Mosquitto and of each hub over the replay's wall time;
 - baselines in the same run: the replay's own lateness against the recorded pace (how late
   this machine let it send), and the machine's load average.
 
@@ -116,6 +118,12 @@ def start_hubs(url: str, k: int, folder: Path, predict_every_s: float
     return hubs
 
 
+def process_cpu_s(pid: int) -> float:
+    """A process's CPU time so far (user + system, s; Linux ``/proc/PID/stat``)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def run(messages: list[Recorded], n_hubs: int, folder: Path, predict_every_s: float) -> dict:
     folder.mkdir(parents=True, exist_ok=True)
     broker = Broker(folder / "broker").start()
@@ -127,7 +135,24 @@ def run(messages: list[Recorded], n_hubs: int, folder: Path, predict_every_s: fl
         if not rep.connect():
             raise RuntimeError("the load generator could not connect")
         load0 = os.getloadavg()[0]
+        assert broker.proc is not None
+        broker_cpu0, rep_cpu0 = process_cpu_s(broker.proc.pid), time.process_time()
+        hub_cpu0 = [process_cpu_s(p.pid) for p, _ in hubs]
+        print(f"  {n_hubs} hub(s): replaying {len(messages)} messages "
+              f"({messages[-1].t_s - messages[0].t_s:.0f} s) ...", flush=True)
         st = rep.run(messages, timeout_s=30.0)
+        rep_cpu = time.process_time() - rep_cpu0
+        replay_cpu = {"load_generator_s": round(rep_cpu, 2),
+                      "broker_s": round(process_cpu_s(broker.proc.pid) - broker_cpu0, 2),
+                      "hubs_s": [round(process_cpu_s(p.pid) - c, 2)
+                                 for (p, _), c in zip(hubs, hub_cpu0, strict=True)],
+                      "wall_s": round(st.wall_s, 2), "load_avg_1min": os.getloadavg()[0]}
+        print(f"  replay done in {st.wall_s:.1f} s: sent {st.sent}, acked {st.acked}, lateness "
+              f"p99 {percentiles_ms(st.lateness_s)['p99_ms']} ms; CPU meanwhile: load "
+              f"generator {rep_cpu:.1f} s ({1e6 * rep_cpu / max(st.sent, 1):.0f} us per message), "
+              f"mosquitto {replay_cpu['broker_s']:.1f} s, hubs "
+              + ", ".join(f"{c:.1f} s" for c in replay_cpu["hubs_s"])
+              + f"; load average {os.getloadavg()[0]:.1f}", flush=True)
         rep.close()
         for p, _ in hubs:
             p.stdin.close()                  # the hubs stop once the stations are offline
@@ -185,6 +210,7 @@ def run(messages: list[Recorded], n_hubs: int, folder: Path, predict_every_s: fl
         "hubs": n_hubs, "replay": {"sent": st.sent, "acked": st.acked, "refused": st.refused,
                                    "wall_s": round(st.wall_s, 2),
                                    "lateness": percentiles_ms(st.lateness_s)},
+        "cpu_during_replay": replay_cpu,
         "unique_fixes_sent": len(sent_fixes), "fixes_merged": merged,
         "every_copy_at_every_hub": all(h["copies_received"] == st.sent for h in hub_rows),
         "latency_worst_hub_p99_ms": max(p99s) if p99s else None,

@@ -7,7 +7,10 @@ the synthetic telemetry of ``ground.synthetic`` through each station's own link 
 and keeps the fix messages it would have published, with their receive times.
 :class:`Replayer` publishes them again at their recorded pace, one MQTT client per station
 (QoS 1, like a station), each message stamped with the time it is really sent (``rx_s``:
-the hub's latency is measured from there); it counts what the broker acknowledged.
+the hub's latency is measured from there); it counts what the broker acknowledged. Its
+clients batch their writes (:class:`protocol.links.mqtt.BatchedClient`): a message leaves
+before the replay waits for the next one, and messages due together (a replay running late)
+leave together, :data:`SERVICE_EVERY` at most.
 """
 
 from __future__ import annotations
@@ -110,7 +113,7 @@ class Replayer:
         self.loops: dict[str, ClientLoop] = {}
         self._connected: set[str] = set()
         self._presence: set[tuple[int, int]] = set()
-        cfg = ClientConfig(max_inflight=1000)
+        cfg = ClientConfig(max_inflight=1000, batched_io=True)
         offline = encode(OnlineMessage(online=False, since_s=None))
         for name in stations:
             c = new_client(spec, (auth or {}).get(name), client_id("replay", name),
@@ -163,7 +166,7 @@ class Replayer:
         todo = [m for m in messages if (start_s is None or m.t_s >= start_s)
                 and (stop_after_s is None or m.t_s < stop_after_s)]
         t0 = start_s if start_s is not None else (todo[0].t_s if todo else 0.0)
-        for m in todo:
+        for i, m in enumerate(todo):
             due = wall0 + (m.t_s - t0) / self.speed
             while True:
                 now = time.monotonic()
@@ -176,6 +179,12 @@ class Replayer:
             st.lateness_s.append(time.monotonic() - due)
             clients[m.station].publish(m.topic, m.payload(time.time()), qos=1)
             st.sent += 1
+            if i + 1 == len(todo) or wall0 + (todo[i + 1].t_s - t0) / self.speed > \
+                    time.monotonic():
+                # the next one is not due yet: what is held goes now (messages due together
+                # - a replay running late - leave in one write)
+                for lp in self.loops.values():
+                    lp.flush()
             if st.sent % SERVICE_EVERY == 0:
                 # late or not, the acknowledgements are read: paho holds back what exceeds
                 # its window of unacknowledged messages until they come

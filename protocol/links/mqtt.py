@@ -126,12 +126,13 @@ FLUSH_EVERY = 32
 
 
 class _LeanProperties(Properties):
-    """paho's MQTT 5 properties of a received PUBLISH, made without paho's per-instance
+    """paho's MQTT 5 properties of a received packet, made without paho's per-instance
     tables: ``Properties.__init__`` builds its tables of every property name and type (two
-    dictionaries of 27 entries, a list, 40 ``list.index`` calls) and clears each name again -
-    measured about 20 us, the largest part of paho's cost per received message - where
-    these are read from one instance made once. The same class, the same methods and
-    values: only where its constant tables live differs."""
+    dictionaries of 27 entries, a list, 40 ``list.index`` calls), and ``clear`` (called by
+    ``__init__`` and again by ``unpack``) tries to delete every one of the 27 names - together
+    the largest part of paho's cost per received message (cProfile of a hub). Here the tables
+    are read from one instance made once, and ``clear`` drops the values set (they are the
+    instance's attributes; its packet type stays). The same class, methods and values."""
 
     _tables = Properties(PacketTypes.PUBLISH)
     types = _tables.types
@@ -140,6 +141,12 @@ class _LeanProperties(Properties):
 
     def __init__(self, packetType: int) -> None:  # noqa: N803 - paho's name
         object.__setattr__(self, "packetType", packetType)
+
+    def clear(self) -> None:
+        d = self.__dict__
+        packet_type = d["packetType"]
+        d.clear()
+        d["packetType"] = packet_type
 
 
 class BatchedClient(mqtt.Client):
@@ -154,9 +161,9 @@ class BatchedClient(mqtt.Client):
     end of each pass - so the acknowledgements of a batch leave in one write. Nothing else
     changes: the same packets, in the same order, and what paho resends after a reconnect
     (held bytes of a broken connection are dropped with it, as the kernel's would be).
-    A received PUBLISH's MQTT 5 properties are made as :class:`_LeanProperties`. It
+    A received packet's MQTT 5 properties are made as :class:`_LeanProperties`. It
     overrides paho's socket primitives ``_sock_recv``, ``_sock_send`` and ``_sock_close``
-    and wraps ``_handle_publish`` (paho-mqtt 2.x; tests/net run it against Mosquitto)."""
+    and wraps ``_packet_handle`` (paho-mqtt 2.x; tests/net run it against Mosquitto)."""
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
@@ -164,12 +171,13 @@ class BatchedClient(mqtt.Client):
         self._rpos = 0
         self._wbuf = bytearray()
 
-    def _handle_publish(self) -> Any:
-        # paho's decode_publish makes the message's properties with its module's Properties
+    def _packet_handle(self) -> Any:
+        # paho's decoders (paho.mqtt._packet) make a packet's properties with their module's
+        # Properties
         saved = paho_packet.Properties
         paho_packet.Properties = _LeanProperties
         try:
-            return super()._handle_publish()
+            return super()._packet_handle()
         finally:
             paho_packet.Properties = saved
 
