@@ -122,6 +122,12 @@ class AtmosphereTable:
         self._last = len(self.alt_m) - 2
 
     def _index(self, alt_msl_m: ArrayLike) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
+        if isinstance(alt_msl_m, float | int) and alt_msl_m == alt_msl_m:  # not NaN
+            # one altitude (a live filter's step): the same arithmetic without numpy's
+            # per-call overhead on a scalar (about 20x cheaper), the same float64 results
+            xs = min(max((alt_msl_m - self.alt_min_m) / self.step_m, 0.0), self._last + 1.0)
+            i_s = min(int(xs), self._last)
+            return i_s, xs - i_s  # type: ignore[return-value]
         x = (np.asarray(alt_msl_m, dtype=float) - self.alt_min_m) / self.step_m
         x = np.clip(x, 0.0, self._last + 1.0)
         i = np.minimum(x.astype(np.intp), self._last)

@@ -367,6 +367,23 @@ _SEQ_SPEC, _RX_SPEC = (next(fs for fs in _FIELDS[Kind.FIX] if fs.name == n)
                        for n in ("seq", "rx_s"))
 
 
+def fix_head(payload: bytes) -> tuple[int, float] | None:
+    """A fix message's ``seq`` and ``rx_s`` read from its head as :func:`encode` lays it out
+    (checked as :func:`decode` checks them), the rest not looked at: what a hub needs of a
+    copy it only keeps for later (:func:`split_fix` and :func:`decode` judge it then). None
+    when the head is not so laid out."""
+    if len(payload) > KINDS[Kind.FIX].max_bytes:
+        return None
+    m = _FIX_HEAD_RE.match(payload)
+    if m is None:
+        return None
+    try:
+        return (_checked(Kind.FIX, _SEQ_SPEC, int(m.group(1)), payload),
+                _checked(Kind.FIX, _RX_SPEC, float(m.group(2)), payload))
+    except NetMessageError:
+        return None
+
+
 def split_fix(payload: bytes) -> tuple[int, float, bytes] | None:
     """A fix message's ``seq`` and ``rx_s`` (checked as :func:`decode` checks them) and the
     wire text of the rest - its fields, the same bytes in every station's copy of one fix -

@@ -2,12 +2,19 @@
 the sondes shared among the live hubs (pure: messages in, products out; no I/O, no clock -
 times come with the messages and the presences).
 
-Each hub hears every fix message (``PREFIX/+/+/fix``) and keeps every sonde's merged fixes
-(:class:`ground.net.merge.SondeMerge`), but runs the station's core - tracking, the wind
+Each hub hears every fix message (``PREFIX/+/+/fix``) and keeps every copy, but merges them
+(:class:`ground.net.merge.SondeMerge`) and runs the station's core - tracking, the wind
 filter, its smoother at landing, the impact predictions and the CARP when configured - only
 for the sondes it *owns*: a :class:`ground.station.Station` per owned sonde, fed the merged
 fixes in time order through :meth:`~ground.station.Station.feed_items` (the same code a
-station runs on its own receptions).
+station runs on its own receptions). The copies of another hub's sonde are *parked*: kept
+as they came, only the head of each read (its ``seq`` and ``rx_s``,
+:func:`ground.net.codec.fix_head`: the sonde's first reception, the data's clock); when
+this hub takes the sonde they are merged in their order of arrival (:meth:`HubCore.step`,
+a batch at a time), so its merge is the one it would have made live - and a hub pays for
+the decoding and merging of its own share of the network only. A sonde's first message
+is merged at once (its owner is decided then), and so is a copy whose head is not laid out
+as the codec writes it (it may be malformed: it is judged, and counted, on arrival).
 
 **Sharing.** A sonde belongs to one of the live hubs by rendezvous hashing (:func:`owner`:
 the hub with the highest hash of its name and the sonde's; every hub computes the same
@@ -17,8 +24,8 @@ listening (``since_s``), and their last will takes them off; a hub only counts f
 it was listening before that sonde's first message (``since_s`` not after the earliest
 receive time of a station's first fix of it, ``seq`` 1), so a hub that joins mid-flight - and
 lacks the beginning - never takes a sonde over. When its owner dies, the next hub takes the
-sonde: a new core reads the merged fixes from the first one (:meth:`HubCore.step`, a batch
-at a time between live messages) and then keeps up live.
+sonde: its parked copies are merged, then a new core reads the merged fixes from the first
+one (:meth:`HubCore.step`, a batch at a time between live messages) and keeps up live.
 
 **Products equal whatever the history.** A core that read its fixes in time order is
 *canonical*; one that went past a fix that arrived later (inserted before its cursor) or
@@ -59,6 +66,7 @@ from ground.net.codec import (
     StatusMessage,
     Topic,
     decode,
+    fix_head,
     parse_topic,
     split_fix,
 )
@@ -154,6 +162,11 @@ class HubCore:
         self._for_predictors: deque[tuple[SondeCore, Update]] = deque()
         #: owned sondes whose core may have merged fixes yet to read (:meth:`behind`)
         self._lagging: set[str] = set()
+        #: copies of the fixes of sondes other hubs own, kept as they came (station, payload)
+        #: until this hub takes the sonde (module docstring: *parked*)
+        self._parked: dict[str, deque[tuple[str, bytes]]] = {}
+        #: owned sondes whose parked copies are being merged (:meth:`step`)
+        self._unparking: set[str] = set()
         self._topics: dict[str, Topic] = {}
         #: every owned sonde finished (:meth:`finish`): no sonde is taken or handed over
         self.ended = False
@@ -178,12 +191,56 @@ class HubCore:
             if len(self._topics) >= TOPIC_CACHE:
                 self._topics.clear()
             self._topics[topic] = t
+        if t.kind is Kind.FIX and t.sonde is not None and t.sonde in self.merges and (
+                t.sonde not in self.cores or t.sonde in self._parked):
+            head = fix_head(payload)
+            if head is not None:
+                return self._park(t.station, t.sonde, payload, head)
+        return self._take(t, payload)
+
+    def _park(self, station: str, sonde: str, payload: bytes, head: tuple[int, float]
+              ) -> Received:
+        """Keep a copy of a fix of a sonde this hub does not run (module docstring)."""
+        c = self.counters
+        c["fixes_in"] += 1
+        c["parked"] += 1
+        self.stations.setdefault(station, True)
+        q = self._parked.get(sonde)
+        if q is None:
+            q = self._parked[sonde] = deque()
+        q.append((station, payload))
+        seq, rx_s = head
+        m = self.merges[sonde]
+        if seq == 1 and (m.first_rx_s is None or rx_s < m.first_rx_s):
+            m.first_rx_s = rx_s
+        return Received(sonde, None, 0, rx_s, Kind.FIX)
+
+    def _unpark(self, sonde: str, limit: int | None = None) -> int:
+        """Merge up to ``limit`` (None: all) of an owned sonde's parked copies, in the order
+        they came; returns how many."""
+        q = self._parked.get(sonde)
+        n = 0
+        while q and (limit is None or n < limit):
+            station, payload = q.popleft()
+            t = self._topics.get(f"{self.prefix}/{station}/{sonde}/{Kind.FIX.value}")
+            self._take(t if t is not None else Topic(station=station, sonde=sonde,
+                                                     kind=Kind.FIX), payload, counted=True)
+            n += 1
+        if not q:
+            self._parked.pop(sonde, None)
+            self._unparking.discard(sonde)
+        return n
+
+    def _take(self, t: Topic, payload: bytes, *, counted: bool = False) -> Received:
+        """Decode and merge one message; ``counted``: a parked copy, already counted in
+        ``fixes_in``."""
+        c = self.counters
         split = split_fix(payload) if t.kind is Kind.FIX and t.sonde is not None else None
         if split is not None:
             m = self.merges.get(t.sonde)  # type: ignore[arg-type]
             rec = m.same_as(split[2]) if m is not None else None
             if m is not None and rec is not None:
-                c["fixes_in"] += 1
+                c["fixes_in"] += not counted
                 self.stations.setdefault(t.station, True)
                 verdict, _ = m.add_same(t.station, split[0], split[1], rec)
                 c[verdict.value] += 1
@@ -192,7 +249,7 @@ class HubCore:
             msg = decode(payload, t.kind)
         except NetMessageError as exc:
             c["oversized" if isinstance(exc, OversizedMessageError) else "malformed"] += 1
-            log.debug("%s: %s", topic, exc)
+            log.debug("%s/%s: %s", t.station, t.sonde, exc)
             return Received(None, topic_kind=t.kind)
         if isinstance(msg, OnlineMessage):
             c["presences"] += 1
@@ -201,6 +258,7 @@ class HubCore:
         if not isinstance(msg, FixMessage) or t.sonde is None:
             c["other_kinds"] += 1
             return Received(None, topic_kind=t.kind)
+        c["fixes_in"] += not counted
         return self._fix(t.station, t.sonde, msg, split[2] if split is not None else None)
 
     def _presence(self, station: str, hub: str | None, msg: OnlineMessage) -> None:
@@ -218,7 +276,6 @@ class HubCore:
     def _fix(self, station: str, sonde: str, msg: FixMessage, fields: bytes | None
              ) -> Received:
         c = self.counters
-        c["fixes_in"] += 1
         self.stations.setdefault(station, True)
         m = self.merges.get(sonde)
         new_sonde = m is None
@@ -267,6 +324,8 @@ class HubCore:
             st.subscribe(lambda u, core=core: self._for_predictors.append((core, u)))
         self.cores[sonde] = core
         self._lagging.add(sonde)
+        if sonde in self._parked:
+            self._unparking.add(sonde)
         if self.on_core is not None:
             self.on_core(sonde, core)
         return core
@@ -291,12 +350,14 @@ class HubCore:
         own = owner(sonde, self.eligible(sonde)) == self.name
         if own and sonde not in self.cores:
             self._new_core(sonde)
-            if len(self.merges[sonde].fixes) > 1:      # not its first fix: a takeover
+            parked = len(self._parked.get(sonde, ()))
+            if len(self.merges[sonde].fixes) > 1 or parked:  # not its first fix: a takeover
                 self.takeovers.append((sonde, "taken"))
-                log.info("hub %s takes sonde %s (%d merged fixes to read)", self.name, sonde,
-                         len(self.merges[sonde].fixes))
+                log.info("hub %s takes sonde %s (%d merged fixes and %d parked copies to "
+                         "read)", self.name, sonde, len(self.merges[sonde].fixes), parked)
         elif not own and sonde in self.cores:
             core = self.cores.pop(sonde)
+            self._unparking.discard(sonde)
             if core.station.executor is not None:
                 for s in core.station.sondes.values():
                     if s.smoothing is not None:
@@ -321,8 +382,10 @@ class HubCore:
 
     def behind(self) -> int:
         """Merged fixes the owned cores have yet to read (catching up after a takeover)."""
-        n = 0
+        n = sum(len(self._parked[s]) for s in self._unparking)
         for s in list(self._lagging):
+            if s in self._unparking:
+                continue
             c = self.cores.get(s)
             k = len(self.merges[s].fixes) - c.cursor if c is not None and not c.finished else 0
             if k > 0:
@@ -337,7 +400,13 @@ class HubCore:
         acknowledgements and keepalive - for seconds); returns how many fixes were read
         (0: every core is caught up)."""
         n = 0
+        for sonde in list(self._unparking):
+            n += self._unpark(sonde, batch - n)
+            if n >= batch:
+                return n
         for sonde in list(self._lagging):
+            if sonde in self._unparking:
+                continue
             core = self.cores.get(sonde)
             m = self.merges[sonde]
             if core is None or core.finished or core.cursor >= len(m.fixes):
@@ -383,6 +452,7 @@ class HubCore:
             core = self.cores.get(sonde)
             if core is None or core.finished:
                 continue
+            self._unpark(sonde)
             if not core.canonical:
                 self.counters["reruns"] += 1
                 log.info("hub %s: sonde %s run again from its merged fixes in order",

@@ -132,6 +132,9 @@ def test_a_dead_hubs_sondes_go_to_the_live_one_and_end_the_same(recorded, solo) 
     b = run_hub(msgs, live, {dead: hubs[dead]}, die=(half, dead))
     assert ("1", "taken") in b.takeovers
     assert sorted(b.cores) == ["1", "2"]
+    # until then the live hub only kept sonde 1's copies (parked), merged when it took it
+    assert b.counters["parked"] > 0 and b.behind() == 0
+    assert b.counters["fixes_in"] == solo.counters["fixes_in"]
     assert products(b) == products(solo)
 
 
