@@ -15,6 +15,8 @@ leave together, :data:`SERVICE_EVERY` at most.
 
 from __future__ import annotations
 
+import contextlib
+import select
 import time
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -152,6 +154,14 @@ class Replayer:
                 lp.run_once(0.01)
         return len(self._connected) == len(self.loops)
 
+    def _wait_any(self, timeout_s: float) -> None:
+        """Until a client's socket has something to read, or ``timeout_s`` (the next
+        message's moment) - without spinning, so that the replay's CPU is its messages'."""
+        socks = [s for s in (lp.client.socket() for lp in self.loops.values())
+                 if s is not None]
+        with contextlib.suppress(OSError, ValueError):
+            select.select(socks, [], [], max(0.0, timeout_s))
+
     def _service(self) -> None:
         for lp in self.loops.values():
             lp.run_once(0.0)
@@ -172,10 +182,8 @@ class Replayer:
                 now = time.monotonic()
                 if now >= due:
                     break
+                self._wait_any(due - now)
                 self._service()
-                wait = due - time.monotonic()
-                if wait > 0.002:
-                    time.sleep(min(wait, 0.001))
             st.lateness_s.append(time.monotonic() - due)
             clients[m.station].publish(m.topic, m.payload(time.time()), qos=1)
             st.sent += 1

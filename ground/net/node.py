@@ -1,13 +1,17 @@
 """The hub process: a :class:`~ground.net.hub.HubCore` on a broker (the edge: paho, files,
 clocks).
 
-One thread does it all (:class:`protocol.links.mqtt.ClientLoop`; the smoothing at landing
-runs in the executor the core is given - ``chutewind hub`` gives it a process, so that it
-takes no interpreter time from this thread). Messages go to the core as paho reads them,
+One thread reads the broker and runs the cores (:class:`protocol.links.mqtt.ClientLoop`;
+the smoothing at landing runs in the executor the core is given - ``chutewind hub`` gives
+it a process, so that it takes no interpreter time from this thread). The impact
+predictors take their waiting updates (:meth:`ground.net.hub.HubCore.predict_next`) in a
+thread of their own, so that a prediction - tens of milliseconds - delays a message that
+comes meanwhile by the interpreter's switch interval (:data:`SWITCH_INTERVAL_S`), not by its
+length; the predictors are used under a lock, and products that need one wait for the next
+look when it is taken. Messages go to the core as paho reads them,
 one at a time, in the order the broker delivered them; between two reads of the socket
 the node does its *chores*, for about :data:`CHORES_BUSY_S` while messages come and
-:data:`CHORES_IDLE_S` when none wait: a core that took a sonde over catches up, the impact
-predictors take their waiting updates (:meth:`ground.net.hub.HubCore.predict_next`), the
+:data:`CHORES_IDLE_S` when none wait: a core that took a sonde over catches up, the
 live products of the sondes this hub owns are published (retained, ``PREFIX/hub/SONDE/
 status|profile|prediction|carp``, every ``live_interval_s`` while they change, at once on a
 release, landing or smoothing) and their files written (``FLIGHT_DIR/SONDE/profile.csv``,
@@ -28,6 +32,8 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -94,6 +100,10 @@ CHORES_IDLE_S = 0.02
 LOOK_S = 0.05
 #: Sondes whose live products are published in one round of chores, at most.
 PRODUCTS_PER_CHORE = 8
+#: The interpreter's switch interval while the prediction worker runs (s; Python's default
+#: is 5 ms): how long a message that came waits, at most, for the worker to let the loop
+#: have the interpreter.
+SWITCH_INTERVAL_S = 0.001
 #: Keepalive of a hub's connection (s): a hub that hangs is declared dead by the broker
 #: (its last will) after 1.5 of them.
 HUB_KEEPALIVE_S = 2
@@ -189,6 +199,14 @@ class HubNode:
         self._client.on_message = self._on_message
         self._loop = ClientLoop(self._client, spec, HUB_CLIENT)
         self.counters: dict[str, int] = {"connects": 0, "disconnects": 0, "refused": 0}
+        #: the predictors are fed by a thread of their own (:meth:`_predict_worker`); the
+        #: lock is held while a predictor is used, by it or by the products
+        self._predicting = core_settings is not None and getattr(
+            core_settings, "make_predictor", None) is not None
+        self._pred_lock = threading.Lock()
+        self._pred_stop = threading.Event()
+        self._pred_wake = threading.Event()
+        self._pred_thread: threading.Thread | None = None
 
     # --- callbacks (inside the loop) ------------------------------------------------------------
     def _on_connect(self, client: mqtt.Client, userdata: Any, flags: Any, reason_code: Any,
@@ -248,6 +266,13 @@ class HubNode:
                                   f"{exc.strerror}", str(self.opts.flight_dir)) from exc
         pacer = GcPacer()
         wall0, cpu0 = time.perf_counter(), time.process_time()
+        switch = sys.getswitchinterval()
+        if self._predicting:
+            sys.setswitchinterval(SWITCH_INTERVAL_S)
+            self._pred_thread = threading.Thread(target=self._predict_worker,
+                                                 name=f"hub-{self.name}-predictions",
+                                                 daemon=True)
+            self._pred_thread.start()
         next_beat = next_look = 0.0
         next_progress = time.monotonic() + self.progress_interval_s
         try:
@@ -276,6 +301,8 @@ class HubNode:
         finally:
             cpu_end = time.process_time()
             try:
+                self._stop_worker()
+                sys.setswitchinterval(switch)
                 self._finish()
             finally:
                 res.cpu_finish_s = time.process_time() - cpu_end
@@ -292,7 +319,36 @@ class HubNode:
         return res
 
     def _chores_waiting(self) -> bool:
-        return bool(self.core.behind() or self.core.predictions_due())
+        return bool(self.core.behind() or (self._pred_thread is None
+                                           and self.core.predictions_due()))
+
+    def _predict_worker(self) -> None:
+        """The predictors' updates, one at a time, in their order (the thread started by
+        :meth:`run`): a prediction - tens of milliseconds of integration - then delays the
+        next message by the interpreter's switch interval at most (:data:`SWITCH_INTERVAL_S`:
+        the loop waits in ``select`` without the interpreter, and takes it back when a
+        message comes), not by its whole length."""
+        core = self.core
+        while not self._pred_stop.is_set():
+            if not core.predictions_due():
+                self._pred_wake.wait(LOOK_S)
+                self._pred_wake.clear()
+                continue
+            with self._pred_lock:
+                try:
+                    core.predict_next()
+                except Exception:         # noqa: BLE001 - counted and logged, never fatal
+                    self.counters["prediction_failures"] = \
+                        self.counters.get("prediction_failures", 0) + 1
+                    log.exception("hub %s: a prediction failed", self.name)
+
+    def _stop_worker(self) -> None:
+        """Stop the prediction thread (what it left is drained by the core's finish)."""
+        if self._pred_thread is not None:
+            self._pred_stop.set()
+            self._pred_wake.set()
+            self._pred_thread.join()
+            self._pred_thread = None
 
     def _chores(self, now: float, slice_s: float, look: bool = True) -> None:
         """Everything but the messages, for about ``slice_s`` (module docstring): a core
@@ -305,6 +361,10 @@ class HubNode:
             self.core.step()
         if look:
             self._products_due(now)
+        if self._pred_thread is not None:
+            if self.core.predictions_due():
+                self._pred_wake.set()
+            return
         while self.core.predictions_due() and time.perf_counter() < end:
             self.core.predict_next()
 
@@ -320,7 +380,12 @@ class HubNode:
                 continue          # catching up: nothing to show yet
             if published < PRODUCTS_PER_CHORE and ((o.dirty and now >= o.next_live_s)
                                                    or o.urgent):
-                self.publish_products(o)
+                if not self._pred_lock.acquire(blocking=False):
+                    return            # a prediction is being made: the next look
+                try:
+                    self.publish_products(o)
+                finally:
+                    self._pred_lock.release()
                 published += 1
                 if o.urgent:
                     o.next_files_s = 0.0        # a release, landing or smoothing: files too
@@ -328,7 +393,12 @@ class HubNode:
                 o.next_live_s = now + self.opts.live_interval_s
             if not files_written and o.files_dirty and now >= o.next_files_s \
                     and self.opts.flight_dir is not None:
-                self._write_files(o)
+                if not self._pred_lock.acquire(blocking=False):
+                    return
+                try:
+                    self._write_files(o)
+                finally:
+                    self._pred_lock.release()
                 files_written = True
                 o.next_files_s = now + self.opts.files_interval_s
 
