@@ -6,8 +6,8 @@ the smoothing at landing runs in the executor the core is given - ``chutewind hu
 it a process, so that it takes no interpreter time from this thread). The impact
 predictors take their waiting updates (:meth:`ground.net.hub.HubCore.predict_next`) in a
 thread of their own, so that a prediction - tens of milliseconds - delays a message that
-comes meanwhile by the interpreter's switch interval (:data:`SWITCH_INTERVAL_S`), not by its
-length; the predictors are used under a lock, and products that need one wait for the next
+comes meanwhile by the interpreter's switch interval (1 ms: :class:`ground.session.GcPacer`),
+not by its length; the predictors are used under a lock, and products that need one wait for the next
 look when it is taken. Messages go to the core as paho reads them,
 one at a time, in the order the broker delivered them; between two reads of the socket
 the node does its *chores*, for about :data:`CHORES_BUSY_S` while messages come and
@@ -32,7 +32,6 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
-import sys
 import threading
 import time
 from collections.abc import Callable
@@ -100,10 +99,6 @@ CHORES_IDLE_S = 0.02
 LOOK_S = 0.05
 #: Sondes whose live products are published in one round of chores, at most.
 PRODUCTS_PER_CHORE = 8
-#: The interpreter's switch interval while the prediction worker runs (s; Python's default
-#: is 5 ms): how long a message that came waits, at most, for the worker to let the loop
-#: have the interpreter.
-SWITCH_INTERVAL_S = 0.001
 #: Keepalive of a hub's connection (s): a hub that hangs is declared dead by the broker
 #: (its last will) after 1.5 of them.
 HUB_KEEPALIVE_S = 2
@@ -266,9 +261,7 @@ class HubNode:
                                   f"{exc.strerror}", str(self.opts.flight_dir)) from exc
         pacer = GcPacer()
         wall0, cpu0 = time.perf_counter(), time.process_time()
-        switch = sys.getswitchinterval()
         if self._predicting:
-            sys.setswitchinterval(SWITCH_INTERVAL_S)
             self._pred_thread = threading.Thread(target=self._predict_worker,
                                                  name=f"hub-{self.name}-predictions",
                                                  daemon=True)
@@ -302,7 +295,6 @@ class HubNode:
             cpu_end = time.process_time()
             try:
                 self._stop_worker()
-                sys.setswitchinterval(switch)
                 self._finish()
             finally:
                 res.cpu_finish_s = time.process_time() - cpu_end
@@ -325,9 +317,9 @@ class HubNode:
     def _predict_worker(self) -> None:
         """The predictors' updates, one at a time, in their order (the thread started by
         :meth:`run`): a prediction - tens of milliseconds of integration - then delays the
-        next message by the interpreter's switch interval at most (:data:`SWITCH_INTERVAL_S`:
-        the loop waits in ``select`` without the interpreter, and takes it back when a
-        message comes), not by its whole length."""
+        next message by the interpreter's switch interval at most (1 ms, set by the loop's
+        :class:`~ground.session.GcPacer`: the loop waits in ``select`` without the
+        interpreter, and takes it back when a message comes), not by its whole length."""
         core = self.core
         while not self._pred_stop.is_set():
             if not core.predictions_due():
