@@ -202,6 +202,8 @@ def run(messages: list[Recorded], n_hubs: int, folder: Path, predict_every_s: fl
                          "latency": rec["latency"],
                          "latency_to_arrival": rec["latency_to_arrival"],
                          "takeovers": rec["takeovers"],
+                         "disconnects": rec["connection"].get("disconnects", 0),
+                         "parked": msgs.get("parked", 0),
                          "predictions_behind_max": rec["predictions_behind_max"],
                          "malformed": msgs.get("malformed", 0),
                          "late": msgs.get("late", 0), "redelivered": msgs.get("redelivered", 0)})

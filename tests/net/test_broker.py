@@ -5,6 +5,7 @@ the hub's topics."""
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import re
 import shutil
@@ -17,6 +18,8 @@ from pathlib import Path
 
 import paho.mqtt.client as mqtt
 import pytest
+from paho.mqtt.packettypes import PacketTypes
+from paho.mqtt.properties import Properties
 
 from ground.net.codec import (
     FixMessage,
@@ -31,7 +34,7 @@ from ground.net.node import HubNode, HubOptions
 from ground.net.publish import Outgoing, Publisher
 from protocol.epoch import Epoch
 from protocol.links import parse_link
-from protocol.links.mqtt import ClientLoop, MqttAuth, MqttLink, new_client
+from protocol.links.mqtt import BatchedClient, ClientLoop, MqttAuth, MqttLink, new_client
 from protocol.links.spec import parse_mqtt
 from tests.support.net import FAST, T0_UTC_S, subscribed
 from tools.broker import Broker
@@ -343,3 +346,49 @@ def test_mqtt_and_mqtts_urls() -> None:
     with pytest.raises(ValueError, match="no password in the URL"):
         parse_link("mqtts://user:secret@h:8883/chutewind")
     assert mqtt.MQTTv5 == 5
+
+
+def test_a_batched_client_gets_every_message_and_paho_s_properties(broker) -> None:
+    """The hub's client (:class:`BatchedClient`: block reads, acknowledgements held to the
+    end of a batch, lean properties) on Mosquitto: 400 QoS 1 messages from a plain paho
+    client all come, once and in order - more than the broker's window of 100
+    unacknowledged messages, so its acknowledgements went out - and the MQTT 5 properties of
+    one are what paho's own ``Properties`` makes of them (the reference)."""
+    url = f"{broker.url}/t"
+    spec = parse_mqtt(url)
+    cfg = dataclasses.replace(FAST, batched_io=True)
+    got: list[tuple[bytes, Properties]] = []
+    ready: list[int] = []
+    sub = new_client(spec, None, f"test-sub-{time.time_ns()}", config=cfg)
+    assert isinstance(sub, BatchedClient)
+    sub.on_connect = lambda c, u, f, rc, p: c.subscribe("t/#", qos=1)
+    sub.on_subscribe = lambda *a: ready.append(1)
+    sub.on_message = lambda c, u, m: got.append((m.payload, m.properties))
+    loop = ClientLoop(sub, spec, cfg, connect_timeout_s=2.0)
+    pub = Client(url, None)
+    try:
+        end = time.monotonic() + 10
+        while not ready and time.monotonic() < end:
+            loop.run_once(0.02)
+        assert ready
+        props = Properties(PacketTypes.PUBLISH)
+        props.UserProperty = ("station", "north")
+        props.UserProperty = ("v", "1")
+        props.MessageExpiryInterval = 30
+        props.ContentType = "application/json"
+        pub.c.publish("t/first", b"first", qos=1, properties=props)
+        for i in range(400):
+            pub.c.publish("t/next", b"%d" % i, qos=1)
+        end = time.monotonic() + 20
+        while (len(got) < 401 or len(pub.codes) < 401) and time.monotonic() < end:
+            pub.loop.run_once(0.0)
+            loop.run_once(0.01)
+        assert [p for p, _ in got] == [b"first"] + [b"%d" % i for i in range(400)]
+        assert pub.codes == ["Success"] * 401
+        reference = Properties(PacketTypes.PUBLISH)
+        reference.unpack(props.pack())
+        assert got[0][1].json() == reference.json() == props.json()
+        assert got[1][1].json() == Properties(PacketTypes.PUBLISH).json() == {}
+    finally:
+        pub.close()
+        loop.close()
