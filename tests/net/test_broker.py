@@ -34,7 +34,14 @@ from ground.net.node import HubNode, HubOptions
 from ground.net.publish import Outgoing, Publisher
 from protocol.epoch import Epoch
 from protocol.links import parse_link
-from protocol.links.mqtt import BatchedClient, ClientLoop, MqttAuth, MqttLink, new_client
+from protocol.links.mqtt import (
+    BatchedClient,
+    ClientConfig,
+    ClientLoop,
+    MqttAuth,
+    MqttLink,
+    new_client,
+)
 from protocol.links.spec import parse_mqtt
 from tests.support.net import FAST, T0_UTC_S, subscribed
 from tools.broker import Broker
@@ -201,13 +208,14 @@ class Client:
     """A bare MQTT 5 client (for what no chutewind command does: publishing under another
     name), reporting every publish's reason code."""
 
-    def __init__(self, url: str, auth: MqttAuth | None, wait_s: float = 5.0) -> None:
+    def __init__(self, url: str, auth: MqttAuth | None, wait_s: float = 5.0,
+                 config: ClientConfig = FAST) -> None:
         self.codes: list[str] = []
         self.connected: str | None = None
-        self.c = new_client(parse_mqtt(url), auth, f"test-{time.time_ns()}", config=FAST)
+        self.c = new_client(parse_mqtt(url), auth, f"test-{time.time_ns()}", config=config)
         self.c.on_connect = lambda c, u, f, rc, p: setattr(self, "connected", str(rc))
         self.c.on_publish = lambda c, u, mid, rc, p: self.codes.append(str(rc))
-        self.loop = ClientLoop(self.c, parse_mqtt(url), FAST, connect_timeout_s=2.0)
+        self.loop = ClientLoop(self.c, parse_mqtt(url), config, connect_timeout_s=2.0)
         self.run(lambda: self.connected is not None, wait_s)
 
     def run(self, until, timeout_s: float) -> None:
@@ -233,7 +241,9 @@ def test_the_documented_secured_broker_refuses_what_the_acl_forbids(secured) -> 
     st1 = Publisher(parse_mqtt(url), "station-1", auth=login(d, "station-1"), config=FAST)
     # station-1 logged in as itself but publishing as station-2: every message refused
     liar = Publisher(parse_mqtt(url), "station-2", auth=login(d, "station-1"), config=FAST)
-    hub = Client(url, login(d, "hub-1"))
+    # the hub's own client (batched, over TLS): the broker's reason codes come through
+    hub = Client(url, login(d, "hub-1"), config=dataclasses.replace(FAST, batched_io=True))
+    assert isinstance(hub.c, BatchedClient)
     viewer_w = Client(url, login(d, "viewer"))
     try:
         topics: set[str] = set()
