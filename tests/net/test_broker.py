@@ -5,6 +5,7 @@ the hub's topics."""
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import re
 import shutil
@@ -17,6 +18,8 @@ from pathlib import Path
 
 import paho.mqtt.client as mqtt
 import pytest
+from paho.mqtt.packettypes import PacketTypes
+from paho.mqtt.properties import Properties
 
 from ground.net.codec import (
     FixMessage,
@@ -31,7 +34,14 @@ from ground.net.node import HubNode, HubOptions
 from ground.net.publish import Outgoing, Publisher
 from protocol.epoch import Epoch
 from protocol.links import parse_link
-from protocol.links.mqtt import ClientLoop, MqttAuth, MqttLink, new_client
+from protocol.links.mqtt import (
+    BatchedClient,
+    ClientConfig,
+    ClientLoop,
+    MqttAuth,
+    MqttLink,
+    new_client,
+)
 from protocol.links.spec import parse_mqtt
 from tests.support.net import FAST, T0_UTC_S, subscribed
 from tools.broker import Broker
@@ -198,13 +208,14 @@ class Client:
     """A bare MQTT 5 client (for what no chutewind command does: publishing under another
     name), reporting every publish's reason code."""
 
-    def __init__(self, url: str, auth: MqttAuth | None, wait_s: float = 5.0) -> None:
+    def __init__(self, url: str, auth: MqttAuth | None, wait_s: float = 5.0,
+                 config: ClientConfig = FAST) -> None:
         self.codes: list[str] = []
         self.connected: str | None = None
-        self.c = new_client(parse_mqtt(url), auth, f"test-{time.time_ns()}", config=FAST)
+        self.c = new_client(parse_mqtt(url), auth, f"test-{time.time_ns()}", config=config)
         self.c.on_connect = lambda c, u, f, rc, p: setattr(self, "connected", str(rc))
         self.c.on_publish = lambda c, u, mid, rc, p: self.codes.append(str(rc))
-        self.loop = ClientLoop(self.c, parse_mqtt(url), FAST, connect_timeout_s=2.0)
+        self.loop = ClientLoop(self.c, parse_mqtt(url), config, connect_timeout_s=2.0)
         self.run(lambda: self.connected is not None, wait_s)
 
     def run(self, until, timeout_s: float) -> None:
@@ -230,7 +241,9 @@ def test_the_documented_secured_broker_refuses_what_the_acl_forbids(secured) -> 
     st1 = Publisher(parse_mqtt(url), "station-1", auth=login(d, "station-1"), config=FAST)
     # station-1 logged in as itself but publishing as station-2: every message refused
     liar = Publisher(parse_mqtt(url), "station-2", auth=login(d, "station-1"), config=FAST)
-    hub = Client(url, login(d, "hub-1"))
+    # the hub's own client (batched, over TLS): the broker's reason codes come through
+    hub = Client(url, login(d, "hub-1"), config=dataclasses.replace(FAST, batched_io=True))
+    assert isinstance(hub.c, BatchedClient)
     viewer_w = Client(url, login(d, "viewer"))
     try:
         topics: set[str] = set()
@@ -343,3 +356,49 @@ def test_mqtt_and_mqtts_urls() -> None:
     with pytest.raises(ValueError, match="no password in the URL"):
         parse_link("mqtts://user:secret@h:8883/chutewind")
     assert mqtt.MQTTv5 == 5
+
+
+def test_a_batched_client_gets_every_message_and_paho_s_properties(broker) -> None:
+    """The hub's client (:class:`BatchedClient`: block reads, acknowledgements held to the
+    end of a batch, lean properties) on Mosquitto: 400 QoS 1 messages from a plain paho
+    client all come, once and in order - more than the broker's window of 100
+    unacknowledged messages, so its acknowledgements went out - and the MQTT 5 properties of
+    one are what paho's own ``Properties`` makes of them (the reference)."""
+    url = f"{broker.url}/t"
+    spec = parse_mqtt(url)
+    cfg = dataclasses.replace(FAST, batched_io=True)
+    got: list[tuple[bytes, Properties]] = []
+    ready: list[int] = []
+    sub = new_client(spec, None, f"test-sub-{time.time_ns()}", config=cfg)
+    assert isinstance(sub, BatchedClient)
+    sub.on_connect = lambda c, u, f, rc, p: c.subscribe("t/#", qos=1)
+    sub.on_subscribe = lambda *a: ready.append(1)
+    sub.on_message = lambda c, u, m: got.append((m.payload, m.properties))
+    loop = ClientLoop(sub, spec, cfg, connect_timeout_s=2.0)
+    pub = Client(url, None)
+    try:
+        end = time.monotonic() + 10
+        while not ready and time.monotonic() < end:
+            loop.run_once(0.02)
+        assert ready
+        props = Properties(PacketTypes.PUBLISH)
+        props.UserProperty = ("station", "north")
+        props.UserProperty = ("v", "1")
+        props.MessageExpiryInterval = 30
+        props.ContentType = "application/json"
+        pub.c.publish("t/first", b"first", qos=1, properties=props)
+        for i in range(400):
+            pub.c.publish("t/next", b"%d" % i, qos=1)
+        end = time.monotonic() + 20
+        while (len(got) < 401 or len(pub.codes) < 401) and time.monotonic() < end:
+            pub.loop.run_once(0.0)
+            loop.run_once(0.01)
+        assert [p for p, _ in got] == [b"first"] + [b"%d" % i for i in range(400)]
+        assert pub.codes == ["Success"] * 401
+        reference = Properties(PacketTypes.PUBLISH)
+        reference.unpack(props.pack())
+        assert got[0][1].json() == reference.json() == props.json()
+        assert got[1][1].json() == Properties(PacketTypes.PUBLISH).json() == {}
+    finally:
+        pub.close()
+        loop.close()
