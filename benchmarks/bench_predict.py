@@ -307,6 +307,14 @@ def carp_drops(name: str, scn: Scenario, truth: Truth, live: LivePredictor,
     return rows
 
 
+def row_json(x: Scored) -> dict[str, float | str]:
+    """One scored prediction as JSON (m, rounded)."""
+    return {"flight": x.flight, "fraction": x.fraction, "descended_m": round(x.descended_m, 1),
+            "miss_m": round(x.miss_m, 1), "cep50_m": round(x.cep50_m, 1),
+            "cep90_m": round(x.cep90_m, 1), "method": x.method,
+            "ellipse_r": round(x.ellipse_r, 3) if math.isfinite(x.ellipse_r) else None}
+
+
 def summarize(rows: list[Scored]) -> dict[str, dict[str, float | int | None]]:
     """Per quarter: n, median miss, median CEP50, CEP50/CEP90 coverage, and the coverage
     of the 1-sigma ellipse (nominal 39.3 % for a Gaussian) and of the 90 % ellipse (the
@@ -335,12 +343,28 @@ def _fly_task(task: tuple) -> dict:
 def fly_all(tasks: list[tuple], jobs: int) -> list[dict]:
     """:func:`fly` over ``(name, scenario, structure, prior_seed, carp)`` tasks, in order, in
     ``jobs`` worker processes (each flight depends on its task only: the same results)."""
-    if jobs <= 1:
-        return [_fly_task(t) for t in tasks]
     import multiprocessing
 
+    t0 = time.perf_counter()
+    out: list[dict] = []
+
+    def progress(i: int, res: dict) -> None:
+        bl = {r.fraction: r.miss_m for r in res["scored"].get("boundary_layer", [])}
+        print(f"  flight {i + 1}/{len(tasks)} {tasks[i][0]:10s} "
+              + " ".join(f"{bl.get(f, math.nan):6.0f}" for f in FRACTIONS)
+              + f" m (boundary_layer)  {time.perf_counter() - t0:6.0f} s",
+              file=sys.stderr, flush=True)
+
+    if jobs <= 1:
+        for i, t in enumerate(tasks):
+            out.append(_fly_task(t))
+            progress(i, out[-1])
+        return out
     with multiprocessing.get_context("fork").Pool(jobs) as pool:
-        return pool.map(_fly_task, tasks, chunksize=1)
+        for i, res in enumerate(pool.imap(_fly_task, tasks, chunksize=1)):
+            out.append(res)
+            progress(i, res)
+    return out
 
 
 def bench_sonde(n_soundings: int | None, seeds: int, g12_seeds: int, carp: bool,
@@ -371,6 +395,7 @@ def bench_sonde(n_soundings: int | None, seeds: int, g12_seeds: int, carp: bool,
     out: dict = {"soundings": {
         "flights": len(chosen), "cross_validated": True,
         "methods": {m: summarize(v) for m, v in bank.items()},
+        "scored": {m: [row_json(x) for x in v] for m, v in bank.items()},
         "first_prediction": {m: {"methods": sorted({x["method"] for x in v}),
                                  "cep90_median_m": round(pct([x["cep90_m"] for x in v], 50), 1),
                                  "miss_median_m": round(pct([x["miss_m"] for x in v], 50), 1)}
@@ -386,7 +411,8 @@ def bench_sonde(n_soundings: int | None, seeds: int, g12_seeds: int, carp: bool,
         for seed in range(1, n + 1):
             for m in METHODS:
                 rows[m] += by_key[(name, seed)]["scored"][m]
-        shipped[name] = {"seeds": n, "methods": {m: summarize(v) for m, v in rows.items()}}
+        shipped[name] = {"seeds": n, "methods": {m: summarize(v) for m, v in rows.items()},
+                         "scored": {m: [row_json(x) for x in v] for m, v in rows.items()}}
     scn = with_seed(load_scenario("c9_10k"), 1)
     flights[("c9_10k", 1)] = (scn, *emulate(scn))
     out["scenarios"] = shipped
@@ -597,6 +623,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--g12-seeds", type=int, default=1)
     ap.add_argument("--payload-seeds", type=int, default=4)
     ap.add_argument("--no-carp", action="store_true", help="skip the live CARP drops")
+    ap.add_argument("--sonde-only", action="store_true",
+                    help="only the sonde's landing predictions (no payload, no cost)")
     ap.add_argument("--jobs", type=int, default=1,
                     help="worker processes for the flights (the same results)")
     ap.add_argument("--json", default=str(REPO / "benchmarks/results/bench_predict.json"))
@@ -606,7 +634,23 @@ def main(argv: list[str] | None = None) -> int:
     sonde = bench_sonde(args.soundings, args.seeds, args.g12_seeds, not args.no_carp, flights,
                         args.jobs)
     print("\n".join(report_sonde(sonde)), flush=True)
-    payload = bench_payload(args.payload_seeds, (10.0, 30.0, 60.0))
+    doc = {"benchmark": "bench_predict", "python": sys.version.split()[0],
+           "machine": platform.machine(), "sonde": sonde,
+           "priors": "prior_Xms: truth + X m/s per component, Gauss-Markov over "
+                     f"{PRIOR_LENGTH_M:.0f} m, sigma stated; prior_10ms_off: truth + 10 m/s "
+                     "constant, sigma the fitted default"}
+    if not args.sonde_only:
+        doc["payload"], doc["cost"] = report_payload_and_cost(args.payload_seeds, flights)
+    doc["wall_s"] = round(time.perf_counter() - t0, 1)
+    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.json).write_text(json.dumps(doc, indent=1) + "\n")
+    print(f"wrote {args.json} ({doc['wall_s']} s)")
+    return 0
+
+
+def report_payload_and_cost(payload_seeds: int, flights: dict) -> tuple[dict, dict]:
+    """The payload and cost parts, printed; their results."""
+    payload = bench_payload(payload_seeds, (10.0, 30.0, 60.0))
     print(f"payload (C-9 112 kg, same aircraft {payload['delays_s']} s after the sonde), "
           "c9_10k, error of the predicted impact:")
     for label in ("steady", "drift_1.8ms_per_h"):
@@ -620,16 +664,7 @@ def main(argv: list[str] | None = None) -> int:
           f"flight every time {cost['fresh_flights_s']} s (x{cost['ratio_fresh_over_template']}"
           f" the predictor's cost; template vs fresh <= {cost['template_vs_fresh_max_m']} m); "
           f"live share of one core {cost['predictor_share_of_one_core_live']:.2%}")
-    doc = {"benchmark": "bench_predict", "python": sys.version.split()[0],
-           "machine": platform.machine(), "wall_s": round(time.perf_counter() - t0, 1),
-           "sonde": sonde, "payload": payload, "cost": cost,
-           "priors": "prior_Xms: truth + X m/s per component, Gauss-Markov over "
-                     f"{PRIOR_LENGTH_M:.0f} m, sigma stated; prior_10ms_off: truth + 10 m/s "
-                     "constant, sigma the fitted default"}
-    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.json).write_text(json.dumps(doc, indent=1) + "\n")
-    print(f"wrote {args.json} ({doc['wall_s']} s)")
-    return 0
+    return payload, cost
 
 
 if __name__ == "__main__":
