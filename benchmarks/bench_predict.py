@@ -442,7 +442,7 @@ def check_targets(res: dict) -> dict[str, bool]:
     """The benchmark's targets (module constants) on the real soundings."""
     m = res["methods"]
     ok: dict[str, bool] = {}
-    for method in ("boundary_layer", "prior_1ms", "prior_2ms", "prior_4ms"):
+    for method in METHODS:
         q = m[method]
         ok[f"{method} calibrated at every quarter"] = all(
             CEP90_WINDOW[0] <= v["within_cep90"] <= CEP90_WINDOW[1]
@@ -610,7 +610,10 @@ def report_sonde(sonde: dict) -> list[str]:
     for name, res in sonde["scenarios"].items():
         lines += table(f"scenario {name} ({res['seeds']} seeds, the model as shipped)",
                        res["methods"])
-    lines.append("targets on the real soundings:")
+    n = min(v["n"] for q in b["methods"].values() for v in q.values())
+    lines.append(f"targets on the real soundings (with {n} predictions per quarter a calibrated "
+                 f"model's coverage scatters by {math.sqrt(0.25 / n):.1%} at CEP50 and "
+                 f"{math.sqrt(0.09 / n):.1%} at CEP90, 1 sigma):")
     lines += [f"  {'met    ' if v else 'NOT MET'} {k}" for k, v in sonde["targets"].items()]
     return lines
 

@@ -170,16 +170,21 @@ class SondePredictor:
     members) is a few hundred integrator steps. It is flown when needed - the first time,
     while the sonde still carries the aircraft's speed (horizontal airspeed above a third of
     the descent rate: the drag is then not linear in the wind), when the calibrated drag
-    changes by 1 %, when the descent rate departs from the flown one by 25 %, and at least
-    every ``template_max_age_s``. In between, a prediction reuses that flight: below the
+    changes by ``template_drag_tolerance`` (3 %: as far apart as the two flown members), when
+    the descent rate departs from the flown one by 25 %, and at least every
+    ``template_max_age_s``. In between, a prediction reuses that flight: below the
     sonde's altitude the flown vertical motion holds, and the horizontal motion through the
     new winds is the exact solution of the linear drag response along it
-    (:class:`ground.carp.ResponseWeights`), and a drag recalibrated since (within 1 %) is
-    interpolated between the two flown members; tests and benchmarks/bench_predict.py check
-    it against fresh flights (agreement within about a metre).
+    (:class:`ground.carp.ResponseWeights`), and a drag recalibrated since (within 3 %) is
+    interpolated between the two flown members (the landing is smooth in the drag: a
+    second-order error of about 1e-4 of the drift); tests and benchmarks/bench_predict.py
+    check it against fresh flights (agreement within about a metre).
     """
 
     template_max_age_s = 180.0
+    #: the relative drag change that needs a fresh flight (within it the two flown drags,
+    #: ``drag_rel_sigma`` apart, are interpolated)
+    template_drag_tolerance = 0.03
 
     def __init__(self, sonde: SondeParams, ground_msl_m: float, chart: LocalChart,
                  prior: WindProfile | None = None, config: PredictConfig = PredictConfig(),
@@ -202,7 +207,8 @@ class SondePredictor:
         tpl = self._tpl
         if tpl is None or airspeed_h > abs(climb) / 3.0 + 1.0:
             return True
-        if abs(c / tpl.drag_scale - 1.0) > 0.01 or t_s - tpl.t_s > self.template_max_age_s:
+        if abs(c / tpl.drag_scale - 1.0) > self.template_drag_tolerance \
+                or t_s - tpl.t_s > self.template_max_age_s:
             return True
         z = tpl.nominal.alt_msl_m
         if not z[-1] < alt <= z[0]:
@@ -291,7 +297,7 @@ class SondePredictor:
                       for v in wind.components(wp.alt_mid_m, t_s))
             xp, tp = self._displacement(wp, alt_msl_m, u0, pe, pn)
             plus = xp - nominal
-            # the drag calibrated since the flight (within 1 %): interpolate between the two
+            # the drag calibrated since the flight (within 3 %): interpolate between the two
             # flown drags (a 1 % drag change is 0.5 % of the fall time: 20 m in 10 m/s)
             f = (c / tpl.drag_scale - 1.0) / cfg.drag_rel_sigma
             nominal = nominal + f * plus
