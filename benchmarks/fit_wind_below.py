@@ -2,6 +2,7 @@
 
     .venv/bin/python benchmarks/fit_wind_below.py          # fit on every sounding, print FITTED
     .venv/bin/python benchmarks/fit_wind_below.py --cv     # and the 2-fold cross-validation
+    .venv/bin/python benchmarks/fit_wind_below.py --regressors   # and other regressors' miss
 
 Data (``tests/data/soundings``, sources in tests/data/SOURCES.md):
 
@@ -407,6 +408,68 @@ def cross_validate(profiles: list[WindProfile]) -> dict[str, dict[str, dict[str,
     return out
 
 
+def _regressors(s: Sounding, j: int, extra: str) -> list[complex]:
+    """The columns of a regression of the mean wind below at grid index ``j`` (h0): the
+    wind there, the mean of the 500 m above minus it, and ``extra``: ``intercept`` (a
+    constant), ``far`` (the mean of the 1,500 m above, minus it), ``speed`` (``|w0| w0``),
+    ``mirror`` (``conj w0``: a gain and turn differing by direction), ``levels`` (the
+    winds 250 and 750 m up, minus it)."""
+    k = int(round(LAYER_M / STEP_M))
+    w0 = complex(s.w[j])
+    cols = [w0, complex(s.w[j:j + k + 1].mean()) - w0]
+    up = min(j + int(round(1500.0 / STEP_M)), s.w.size - 1)
+    cols += {"base": [], "intercept": [1.0 + 0.0j],
+             "far": [complex(s.w[j:up + 1].mean()) - w0],
+             "speed": [abs(w0) * w0 / 10.0], "mirror": [w0.conjugate()],
+             "levels": [complex(s.w[min(j + int(round(d / STEP_M)), s.w.size - 1)]) - w0
+                        for d in (250.0, 750.0)]}[extra]
+    return cols
+
+
+def compare_regressors(profiles: list[WindProfile]) -> dict[str, list[float]]:
+    """The 2-fold cross-validated median miss (as :func:`cross_validate`) at the four
+    quarters of the guess's regression with each of :func:`_regressors`' extra columns,
+    complex gains per knot as ``fit_gains``; and persistence's."""
+    f = folds(profiles)
+    extra = [gridded(p) for p in other_days()]
+    sg = [gridded(p) for p in profiles]
+    h0s = [DROP_M * (1 - x) for x in FRACTIONS]
+    out: dict[str, list[float]] = {}
+    for name in ("base", "intercept", "far", "speed", "mirror", "levels", "persistence"):
+        miss: list[list[float]] = [[] for _ in h0s]
+        for k in (0, 1):
+            train = [g for g, i in zip(sg, f, strict=True) if i != k] + extra
+            x, y, h = [], [], []
+            for g in train:
+                top = min(TOP_AGL_M, g.h_m[-1] - 1500.0)
+                for h0 in np.arange(H0_STEP_M, top + 1e-6, H0_STEP_M):
+                    j = int(round(h0 / STEP_M))
+                    x.append(_regressors(g, j, "base" if name == "persistence" else name))
+                    y.append(_mean_below(g, j))
+                    h.append(h0)
+            phi = hats(np.array(h))
+            xa = np.array(x)
+            design = np.concatenate([phi * xa[:, [c]] for c in range(xa.shape[1])], axis=1)
+            coef = np.linalg.lstsq(design, np.array(y), rcond=None)[0]
+            for g in (g for g, i in zip(sg, f, strict=True) if i == k):
+                for q, h0 in enumerate(h0s):
+                    j = int(round(h0 / STEP_M))
+                    cols = np.array(_regressors(g, j, "base" if name == "persistence"
+                                                else name))
+                    est = complex(g.w[j]) if name == "persistence" else complex(
+                        np.concatenate([hats(np.array([h0]))[0] * c for c in cols]) @ coef)
+                    miss[q].append(abs(_mean_below(g, j) - est) * descent_time_s(g, h0))
+        out[name] = [round(float(np.median(m)), 1) for m in miss]
+    return out
+
+
+def _mean_below(s: Sounding, j: int) -> complex:
+    """The time-weighted mean wind below grid index ``j`` (trapezoids)."""
+    tw, w = s.tw[:j + 1], s.w[:j + 1]
+    return complex(np.sum(0.5 * (tw[1:] * w[1:] + tw[:-1] * w[:-1]))
+                   / np.sum(0.5 * (tw[1:] + tw[:-1])))
+
+
 def as_source(st: WindStructure) -> str:
     """The constants as the Python of ``ground.predict.below.FITTED`` (lines within 99)."""
     import textwrap
@@ -432,6 +495,8 @@ def as_source(st: WindStructure) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cv", action="store_true", help="also the 2-fold cross-validation")
+    ap.add_argument("--regressors", action="store_true",
+                    help="also the cross-validated miss of the guess with other regressors")
     args = ap.parse_args(argv)
     profiles = bank()
     extra = other_days()
@@ -451,6 +516,11 @@ def main(argv: list[str] | None = None) -> int:
                               f"in90 {v['within_cep90']:.0%} (n={v['n']})"
                               for k, v in res.items())
             print(f"  {method:15s} {cells}")
+    if args.regressors:
+        print("2-fold cross-validated median miss (m) at 25/50/75/90 % of a 10,000 ft "
+              "descent, the guess with other regressors (_regressors):")
+        for name, miss in compare_regressors(profiles).items():
+            print(f"  {name:12s} " + " ".join(f"{m:6.0f}" for m in miss))
     return 0
 
 
