@@ -3,7 +3,12 @@ predicted landing is, and how often the truth falls inside the CEP it claims.
 
     .venv/bin/python benchmarks/bench_predict.py [--soundings N] [--seeds 3] [--g12-seeds 1]
                                                  [--payload-seeds 4] [--no-carp] [--jobs N]
-                                                 [--json PATH]
+                                                 [--sonde-only] [--json PATH]
+
+A line per flight on stderr as it lands (its ``boundary_layer`` misses at the quarters), the
+tables on stdout at the end; the JSON keeps every scored prediction (``scored``) beside the
+summaries. Timed on 2026-12-20 with ``--jobs 2`` on a 2-core machine shared with two other
+benchmarks: 36 min (``--sonde-only --no-carp --seeds 1``: 22 min).
 
 Every flight is the real pipeline: a scenario flown by the sonde emulator in-process
 (``firmware_sim``: truth flight, GPS receiver model, firmware, downlink bytes on a virtual
