@@ -61,25 +61,41 @@ def parse_reports(text: str) -> tuple[list[str], list[dict]]:
     return sentences, reports
 
 
+#: What gpsfake says when its own start-up lost a race on a loaded machine: its client
+#: connected to gpsd's port before gpsd listened, or gpsd was too slow for gpsfake's fixed
+#: 60 s test timeout (gps/fake.py). A replay is deterministic, so a second run cannot make a
+#: wrong result right; it only gives gpsd the chance the first did not.
+GPSFAKE_STARTUP_RACES = ("socket error", "Test timed out")
+#: Runs of gpsfake before a start-up race counts as a failure.
+GPSFAKE_ATTEMPTS = 3
+
+
 def gpsfake_replay(log: Path | bytes, timeout_s: float = 120.0) -> tuple[list[str], list[dict]]:
     """Replay a log through gpsfake + gpsd once (``gpsfake -1 -p -q``), deterministically.
 
     ``log`` is a file or the bytes of one (written to a temporary ``.log``). Returns what
     gpsd echoed and reported, like the ``.log.chk`` files of gpsd's regression suite.
+    A run that failed in gpsfake's own start-up (:data:`GPSFAKE_STARTUP_RACES`) is run again,
+    up to :data:`GPSFAKE_ATTEMPTS` times; any other failure fails at once.
     """
     exe = gpsfake_binary()
+    errors = []
     with tempfile.TemporaryDirectory(prefix="chutewind-gpsfake-") as tmp:
         if isinstance(log, bytes):
             path = Path(tmp) / "stream.log"
             path.write_bytes(log)
         else:
             path = Path(log)
-        cmd = [str(exe), "-1", "-p", "-q", "-P", str(free_port()), str(path)]
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s,
-                              cwd=tmp, check=False)
-    if proc.returncode != 0:
-        pytest.fail(f"gpsfake failed ({proc.returncode}): {proc.stderr[-2000:]}")
-    return parse_reports(proc.stdout)
+        for _ in range(GPSFAKE_ATTEMPTS):
+            cmd = [str(exe), "-1", "-p", "-q", "-P", str(free_port()), str(path)]
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s,
+                                  cwd=tmp, check=False)
+            if proc.returncode == 0:
+                return parse_reports(proc.stdout)
+            errors.append(f"gpsfake failed ({proc.returncode}): {proc.stderr[-1500:]}")
+            if not any(race in proc.stderr for race in GPSFAKE_STARTUP_RACES):
+                break
+    pytest.fail(" / ".join(errors))
 
 
 class LiveGpsd:
