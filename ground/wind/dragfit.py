@@ -36,6 +36,7 @@ with the file saying 0.30, four scenarios at 1-10 Hz, estimates within 0.025 of 
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -108,8 +109,7 @@ class _Transient:
     """The integration of seed eq. 1 over the window for given parameters."""
 
     def __init__(self, t0: float, t_end: float, step_s: float,
-                 smoothed: Sequence[WindEstimate], sonde: SondeParams,
-                 knots_m: Sequence[float] = ()) -> None:
+                 smoothed: Sequence[WindEstimate], sonde: SondeParams) -> None:
         from physics.atmosphere import standard_table
 
         self.t0 = t0
@@ -119,10 +119,10 @@ class _Transient:
         z = np.interp(self.grid, ts, [e.alt_msl_m for e in smoothed])
         #: the depth below the window's start (m, the smoothed altitude): the wind's axis
         self.depth_m = z[0] - z
-        #: the wind's knots (m below the start) inside the window, and their ramps
-        self.knots_m = [k for k in knots_m if k < self.depth_m[-1] - _KNOT_MARGIN_M]
+        #: the wind's knots (m below the start; none: a straight wind, :meth:`bent`)
+        self.knots_m: list[float] = []
         #: the wind's shape functions beyond the straight line: a ramp per knot
-        self._basis = [np.maximum(self.depth_m - k, 0.0) for k in self.knots_m]
+        self._basis: list[np.ndarray] = []
         self.vz = np.interp(self.grid, ts, [e.climb_ms for e in smoothed]).tolist()
         c = np.interp(self.grid, ts, [e.drag_scale for e in smoothed])
         #: the mean drag scale over the window (the vertical calibration, seed eq. 2)
@@ -131,6 +131,15 @@ class _Transient:
         # k = kf x r x V, and vertically kz = kzf x V
         self.kf = (c * 0.5 * rho * sonde.cdx_ax_m2 / sonde.mass_kg).tolist()
         self.kzf = (c * 0.5 * rho * sonde.cdz_az_m2 / sonde.mass_kg).tolist()
+
+    def bent(self, knots_m: Sequence[float]) -> _Transient:
+        """The same transient with a wind that may change slope at ``knots_m`` (m below the
+        start; those within ``_KNOT_MARGIN_M`` of the window's deepest point are left out):
+        the air, the grid and the vertical state shared, not computed again."""
+        out = copy.copy(self)
+        out.knots_m = [k for k in knots_m if k < self.depth_m[-1] - _KNOT_MARGIN_M]
+        out._basis = [np.maximum(self.depth_m - k, 0.0) for k in out.knots_m]
+        return out
 
     def vertical_mismatch(self, p: np.ndarray) -> float:
         """RMS (m/s) of the smoothed descent rate minus the one seed eq. 1 gives with the
@@ -262,7 +271,7 @@ def fit_transient(history: FilterHistory, smoothed: Sequence[WindEstimate],
     lin = straight
     # the wind straight in depth, or bending at the knots if its residuals pay for that
     # (the Bayesian information criterion)
-    bent_model = _Transient(t0, float(tm[-1]), cfg.step_s, smoothed, sonde, knots)
+    bent_model = model.bent(knots)
     extra = bent_model.n_params(False) - len(straight.x)
     if extra:
         bent = fit(list(straight.x[:4]) + [0.0] * extra + list(straight.x[4:]), bent_model,
