@@ -23,6 +23,8 @@ from pathlib import Path
 VELOCITY_CHOICES = ("auto", "record", "track")
 #: The input kinds, as :func:`input_kind` names them.
 INPUT_KINDS = ("dfile", "aspen_nc", "aspen_csv", "eol")
+#: How much of a file (after gunzipping) tells its kind.
+HEAD_BYTES = 65536
 
 
 def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -49,11 +51,17 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 def input_kind(path: Path) -> str:
     """One of :data:`INPUT_KINDS` for an existing file, from its content (GroundError for
     a file of none of them)."""
-    from ground.errors import GroundError
-    from ground.sources.avaps import looks_like_dfile, read_maybe_gzip
+    import zlib
 
-    data = read_maybe_gzip(path)
-    head = data[:65536]
+    from ground.errors import GroundError
+    from ground.sources.avaps import looks_like_dfile
+    from ground.sources.files import open_maybe_gzip
+
+    try:
+        with open_maybe_gzip(path) as f:
+            head = f.read(HEAD_BYTES)
+    except (OSError, EOFError, zlib.error) as exc:
+        raise GroundError(f"cannot read {path}: {exc}", data=str(path)) from exc
     if head.startswith((b"CDF\x01", b"CDF\x02", b"\x89HDF")):
         return "aspen_nc"
     if looks_like_dfile(head):

@@ -96,7 +96,8 @@ def _gunzipped_head(path: Path) -> bytes:
         return b""
 
 
-def _open_maybe_gzip(path: Path) -> BinaryIO:
+def open_maybe_gzip(path: Path) -> BinaryIO:
+    """The file opened for reading, through gzip when it starts with gzip's magic."""
     with open(path, "rb") as f:
         gz = f.read(2) == GZIP_MAGIC
     return gzip.open(path, "rb") if gz else open(path, "rb")  # noqa: SIM115 - caller closes
@@ -117,7 +118,7 @@ def avaps_items(path: Path) -> Iterator[TimedItem]:
     (None before any): they are still delivered, so a raw log holds every byte.
     """
     t: float | None = None
-    with _open_maybe_gzip(path) as f:
+    with open_maybe_gzip(path) as f:
         for raw in f:
             toks = raw.split()
             if len(toks) >= 5 and toks[0].startswith(b"AVAPS-"):
