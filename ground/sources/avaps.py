@@ -352,14 +352,18 @@ def since_origin_utc_s(title: str) -> float | None:
 
 
 def read_aspen_qc_csv(path: str | Path) -> AspenProfile:
-    """Read an ASPEN QC CSV. Raises GroundError for an unreadable or malformed file.
+    """Read an ASPEN QC CSV, plain or gzipped. Raises GroundError for an unreadable or
+    malformed file.
 
     (This is a reference for tests and benchmarks, not a stream: a bad file is an error.)
     """
     p = Path(path)
     try:
-        lines = p.read_text(encoding="utf-8").splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
+        raw = p.read_bytes()
+        if raw[:2] == b"\x1f\x8b":
+            raw = gzip.decompress(raw)
+        lines = raw.decode("utf-8").splitlines()
+    except (OSError, EOFError, gzip.BadGzipFile, zlib.error, UnicodeDecodeError) as exc:
         raise GroundError(f"cannot read ASPEN QC CSV {p}: {exc}", data=str(p)) from exc
     params: dict[str, str] = {}
     i = 0

@@ -85,14 +85,17 @@ def drop_cases(data_dir: Path, names: Sequence[str] | None = None) -> list[DropC
         return names is None or name in names
 
     out = []
-    for d in sorted((data_dir / "dropsonde").glob("D*QC.csv")):
-        stem = d.name[:-len("QC.csv")]
-        (raw,) = (data_dir / "dropsonde").glob(f"{stem}.[0-9]")
-        if not wanted(raw.name):
-            continue
-        ref = read_aspen_qc_csv(d)
-        out.append(DropCase(name=raw.name, family="HALO RD41 2024", dfile=raw, reference=ref,
-                            sonde=sonde_from_aspen(ref.params, name=f"RD41 {stem}")))
+    # the D-files beside their ASPEN QC CSV: (folder, compressed suffix)
+    for folder, gz in (("dropsonde", ""), ("dropsonde_pydropsonde", ".gz")):
+        for d in sorted((data_dir / folder).glob(f"D*QC.csv{gz}")):
+            stem = d.name[:-len(f"QC.csv{gz}")]
+            (raw,) = (data_dir / folder).glob(f"{stem}.[0-9]{gz}")
+            if not wanted(raw.name):
+                continue
+            ref = read_aspen_qc_csv(d)
+            family = "RD41 2020 (P-3, HALO)" if stem.startswith("D2020") else "HALO RD41 2024"
+            out.append(DropCase(name=raw.name, family=family, dfile=raw, reference=ref,
+                                sonde=sonde_from_aspen(ref.params, name=f"RD41 {stem}")))
     for d in sorted((data_dir / "dropsonde_rss903_2008").glob("D*_PQC.eol.gz")):
         stem = d.name[:-len("QC.eol.gz")]
         (raw,) = (data_dir / "dropsonde_rss903_2008").glob(f"{stem}.[0-9].gz")

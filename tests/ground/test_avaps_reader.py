@@ -232,3 +232,35 @@ def test_bad_qc_csv(tmp_path):
         read_aspen_qc_csv(p)
     with pytest.raises(GroundError, match="lacks ChuteArea"):
         sonde_from_aspen({"DragCoef": "0.6", "DropSondeMass": "300"})
+
+
+def test_gzipped_qc_csv_reads_as_the_plain_one(data_dir, tmp_path):
+    import gzip
+
+    plain = data_dir / "dropsonde" / "D20240811_173838QC.csv"
+    gz = tmp_path / "q.csv.gz"
+    gz.write_bytes(gzip.compress(plain.read_bytes()))
+    a, b = read_aspen_qc_csv(plain), read_aspen_qc_csv(gz)
+    assert a.params == b.params and a.time_origin_utc_s == b.time_origin_utc_s
+    np.testing.assert_array_equal(a.time_s, b.time_s)
+    np.testing.assert_array_equal(a.u_ms, b.u_ms)
+    gz.write_bytes(gzip.compress(plain.read_bytes())[:500])   # cut short
+    with pytest.raises(GroundError, match="cannot read ASPEN QC CSV"):
+        read_aspen_qc_csv(gz)
+
+
+def test_validation_drops_pair_with_their_qc_profiles(data_dir):
+    # tests/data/dropsonde_pydropsonde: each QC export is the matching D-file's (its sonde id
+    # and launch), and the 2024-08-31 small sonde keeps the parachute its QC file records
+    # (400 cm^2, 158 g: ASPEN's ChuteArea / DropSondeMass attributes)
+    d = data_dir / "dropsonde_pydropsonde"
+    raws = sorted(d.glob("D*.[0-9].gz"))
+    assert len(raws) == 12
+    for raw in raws:
+        stem = raw.name.split(".")[0]
+        q = read_aspen_qc_csv(d / f"{stem}QC.csv.gz")
+        snd = read_dfile(raw)
+        assert q.time_origin_utc_s == pytest.approx(math.floor(snd.launch_time_utc_s), abs=1.0)
+        assert len(q.wind_samples()[0]) > 500
+    q = read_aspen_qc_csv(d / "D20240831_130923QC.csv.gz")
+    assert (q.params["ChuteArea"], q.params["DropSondeMass"]) == ("400", "158")
