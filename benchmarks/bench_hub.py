@@ -124,6 +124,23 @@ def process_cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def children_cpu_s(pid: int) -> float:
+    """The CPU time so far of a process's descendants (s): a hub's prediction worker and
+    smoothing process (Linux ``/proc/PID/task/TID/children``)."""
+    total = 0.0
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            kids = (task / "children").read_text().split()
+        except OSError:
+            continue
+        for k in kids:
+            try:
+                total += process_cpu_s(int(k)) + children_cpu_s(int(k))
+            except OSError:
+                continue
+    return total
+
+
 def run(messages: list[Recorded], n_hubs: int, folder: Path, predict_every_s: float) -> dict:
     folder.mkdir(parents=True, exist_ok=True)
     broker = Broker(folder / "broker").start()
@@ -138,6 +155,7 @@ def run(messages: list[Recorded], n_hubs: int, folder: Path, predict_every_s: fl
         assert broker.proc is not None
         broker_cpu0, rep_cpu0 = process_cpu_s(broker.proc.pid), time.process_time()
         hub_cpu0 = [process_cpu_s(p.pid) for p, _ in hubs]
+        kids_cpu0 = [children_cpu_s(p.pid) for p, _ in hubs]
         print(f"  {n_hubs} hub(s): replaying {len(messages)} messages "
               f"({messages[-1].t_s - messages[0].t_s:.0f} s) ...", flush=True)
         st = rep.run(messages, timeout_s=30.0)
@@ -146,12 +164,16 @@ def run(messages: list[Recorded], n_hubs: int, folder: Path, predict_every_s: fl
                       "broker_s": round(process_cpu_s(broker.proc.pid) - broker_cpu0, 2),
                       "hubs_s": [round(process_cpu_s(p.pid) - c, 2)
                                  for (p, _), c in zip(hubs, hub_cpu0, strict=True)],
+                      "hub_workers_s": [round(children_cpu_s(p.pid) - c, 2)
+                                        for (p, _), c in zip(hubs, kids_cpu0, strict=True)],
                       "wall_s": round(st.wall_s, 2), "load_avg_1min": os.getloadavg()[0]}
         print(f"  replay done in {st.wall_s:.1f} s: sent {st.sent}, acked {st.acked}, lateness "
               f"p99 {percentiles_ms(st.lateness_s)['p99_ms']} ms; CPU meanwhile: load "
               f"generator {rep_cpu:.1f} s ({1e6 * rep_cpu / max(st.sent, 1):.0f} us per message), "
               f"mosquitto {replay_cpu['broker_s']:.1f} s, hubs "
-              + ", ".join(f"{c:.1f} s" for c in replay_cpu["hubs_s"])
+              + ", ".join(f"{c:.1f} s (+{k:.1f} s in its prediction and smoothing "
+                          "processes)" for c, k in zip(replay_cpu["hubs_s"],
+                                                       replay_cpu["hub_workers_s"], strict=True))
               + f"; load average {os.getloadavg()[0]:.1f}", flush=True)
         rep.close()
         for p, _ in hubs:
@@ -205,6 +227,9 @@ def run(messages: list[Recorded], n_hubs: int, folder: Path, predict_every_s: fl
                          "disconnects": rec["connection"].get("disconnects", 0),
                          "parked": msgs.get("parked", 0),
                          "predictions_behind_max": rec["predictions_behind_max"],
+                         "prediction_lag": rec.get("prediction_lag"),
+                         "prediction_age": rec.get("prediction_age"),
+                         "prediction_worker": rec.get("prediction_worker"),
                          "malformed": msgs.get("malformed", 0),
                          "late": msgs.get("late", 0), "redelivered": msgs.get("redelivered", 0)})
     p99s = [h["latency"]["p99_ms"] for h in hub_rows if h["latency"]["p99_ms"] is not None]
@@ -219,6 +244,12 @@ def run(messages: list[Recorded], n_hubs: int, folder: Path, predict_every_s: fl
         "latency_estimates": sum(h["latency"]["n"] for h in hub_rows), "per_hub": hub_rows, "load_avg_1min_at_start": load0,
         "load_avg_1min_at_end": os.getloadavg()[0],
     }
+
+
+def _s(pcts: dict | None, key: str) -> str:
+    """A percentile of ``percentiles_ms`` in seconds, for printing."""
+    v = (pcts or {}).get(key)
+    return "-" if v is None else f"{v / 1e3:.1f}"
 
 
 def main() -> int:
@@ -278,6 +309,13 @@ def main() -> int:
                               f"{h['live_cpu_us_per_copy']:.0f} before the finish)"
                               for h in res["per_hub"])
                   + f"; replay lateness p99 {res['replay']['lateness']['p99_ms']} ms", flush=True)
+            print("  predictions behind the fixes (lag, data s, p50/p99; age of the newest "
+                  "sonde prediction, p50/p99): " + ", ".join(
+                      f"{h['hub']} {_s(h['prediction_lag'], 'p50_ms')}/"
+                      f"{_s(h['prediction_lag'], 'p99_ms')} s, "
+                      f"{_s(h['prediction_age'], 'p50_ms')}/{_s(h['prediction_age'], 'p99_ms')} s"
+                      f" ({(h['prediction_worker'] or {}).get('cpu_s', 0):.1f} s CPU in its "
+                      "worker)" for h in res["per_hub"]), flush=True)
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(out, indent=1) + "\n", encoding="utf-8")
     print(f"wrote {args.json}")

@@ -7,6 +7,7 @@ progress on stderr. See docs/network.md.
 from __future__ import annotations
 
 import argparse
+import functools
 import multiprocessing
 import os
 import signal
@@ -111,9 +112,9 @@ def run(args: argparse.Namespace) -> int:
     # one predictor per sonde, each with the options' settings (checked once here)
     live_predictor_from_args(args, kwargs["sonde"], kwargs["ground_msl_m"], kwargs["bin_m"])
 
-    def make_predictor() -> Any:
-        return live_predictor_from_args(args, kwargs["sonde"], kwargs["ground_msl_m"],
-                                        kwargs["bin_m"])
+    # a picklable factory: the predictors run in the hub's prediction process
+    make_predictor = functools.partial(live_predictor_from_args, args, kwargs["sonde"],
+                                       kwargs["ground_msl_m"], kwargs["bin_m"])
 
     # the smoothing at a landing runs in a process of its own: a thread would take the
     # interpreter from the loop that reads the messages (ground.net.node). A fresh

@@ -4,11 +4,11 @@ clocks).
 One thread reads the broker and runs the cores (:class:`protocol.links.mqtt.ClientLoop`;
 the smoothing at landing runs in the executor the core is given - ``chutewind hub`` gives
 it a process, so that it takes no interpreter time from this thread). The impact
-predictors take their waiting updates (:meth:`ground.net.hub.HubCore.predict_next`) in a
-thread of their own, so that a prediction - tens of milliseconds - delays a message that
-comes meanwhile by the interpreter's switch interval (1 ms: :class:`ground.session.GcPacer`),
-not by its length; the predictors are used under a lock, and products that need one wait for the next
-look when it is taken. Messages go to the core as paho reads them,
+predictors and the CARP run in a process of their own at a lower OS priority
+(:class:`ground.net.predict_worker.PredictionWorker`): the cores' updates are handed to it
+in order, in batches, between two reads, and its predictions come back to be published;
+a prediction - tens of milliseconds of integration - takes neither the interpreter nor,
+when the machine is busy, the core from the reading of the fixes. Messages go to the core as paho reads them,
 one at a time, in the order the broker delivered them; between two reads of the socket
 the node does its *chores*, for about :data:`CHORES_BUSY_S` while messages come and
 :data:`CHORES_IDLE_S` when none wait: a core that took a sonde over catches up, the
@@ -30,9 +30,9 @@ the takeovers and the CPU time the process used.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import logging
 import os
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -53,6 +53,7 @@ from ground.net.codec import (
     hub_topic,
 )
 from ground.net.hub import HubCore, SondeCore
+from ground.net.predict_worker import PredictionWorker, RemotePredictor
 from ground.products import (
     FixesCsvWriter,
     iso_utc,
@@ -131,6 +132,7 @@ class _Owned:
     last_prediction: Any = None
     last_carp: Any = None
     served: bool = False
+    predictor: Any = None
     unsubscribe: Callable[[], None] | None = None
 
 
@@ -146,7 +148,14 @@ class HubResult:
     cpu_finish_s: float = 0.0
     latency_s: list[float] = field(default_factory=list)
     transit_s: list[float] = field(default_factory=list)
+    #: updates the prediction worker had yet to read, at most (sampled at every chore)
     predictions_behind_max: int = 0
+    #: at every publication of a sonde's products: how far its predictor was behind its core
+    #: (data s, :meth:`~ground.net.predict_worker.RemotePredictor.lag_s`), and the age of
+    #: its newest sonde prediction against its newest fix (data s: the lag plus the time
+    #: between predictions)
+    prediction_lag_s: list[float] = field(default_factory=list)
+    prediction_age_s: list[float] = field(default_factory=list)
     #: sondes taken over and handed over, when (the core's takeovers, timed), and when a
     #: sonde taken over was first served (its products published)
     moves: list[dict[str, Any]] = field(default_factory=list)
@@ -168,6 +177,14 @@ class HubNode:
         self.progress = progress
         self.progress_interval_s = float(progress_interval_s)
         self.on_listening = on_listening
+        #: the predictors run in a process of their own (module docstring)
+        self._worker: PredictionWorker | None = None
+        if core_settings is not None and getattr(core_settings, "make_predictor",
+                                                 None) is not None:
+            self._worker = PredictionWorker(core_settings.make_predictor,
+                                            name=f"hub-{self.name}-predictions")
+            core_settings = dataclasses.replace(core_settings,
+                                                make_predictor=self._worker.new_predictor)
         self.core = HubCore(self.name, self.prefix, core_settings, on_core=self._on_core,
                             on_release=self._on_release)
         self.owned: dict[str, _Owned] = {}
@@ -194,14 +211,6 @@ class HubNode:
         self._client.on_message = self._on_message
         self._loop = ClientLoop(self._client, spec, HUB_CLIENT)
         self.counters: dict[str, int] = {"connects": 0, "disconnects": 0, "refused": 0}
-        #: the predictors are fed by a thread of their own (:meth:`_predict_worker`); the
-        #: lock is held while a predictor is used, by it or by the products
-        self._predicting = core_settings is not None and getattr(
-            core_settings, "make_predictor", None) is not None
-        self._pred_lock = threading.Lock()
-        self._pred_stop = threading.Event()
-        self._pred_wake = threading.Event()
-        self._pred_thread: threading.Thread | None = None
 
     # --- callbacks (inside the loop) ------------------------------------------------------------
     def _on_connect(self, client: mqtt.Client, userdata: Any, flags: Any, reason_code: Any,
@@ -261,11 +270,8 @@ class HubNode:
                                   f"{exc.strerror}", str(self.opts.flight_dir)) from exc
         pacer = GcPacer()
         wall0, cpu0 = time.perf_counter(), time.process_time()
-        if self._predicting:
-            self._pred_thread = threading.Thread(target=self._predict_worker,
-                                                 name=f"hub-{self.name}-predictions",
-                                                 daemon=True)
-            self._pred_thread.start()
+        if self._worker is not None:
+            self._worker.start()
         next_beat = next_look = 0.0
         next_progress = time.monotonic() + self.progress_interval_s
         try:
@@ -294,9 +300,10 @@ class HubNode:
         finally:
             cpu_end = time.process_time()
             try:
-                self._stop_worker()
                 self._finish()
             finally:
+                if self._worker is not None:
+                    self._worker.close()
                 res.cpu_finish_s = time.process_time() - cpu_end
                 res.wall_s = time.perf_counter() - wall0
                 res.cpu_s = time.process_time() - cpu0
@@ -311,54 +318,34 @@ class HubNode:
         return res
 
     def _chores_waiting(self) -> bool:
-        return bool(self.core.behind() or (self._pred_thread is None
-                                           and self.core.predictions_due()))
-
-    def _predict_worker(self) -> None:
-        """The predictors' updates, one at a time, in their order (the thread started by
-        :meth:`run`): a prediction - tens of milliseconds of integration - then delays the
-        next message by the interpreter's switch interval at most (1 ms, set by the loop's
-        :class:`~ground.session.GcPacer`: the loop waits in ``select`` without the
-        interpreter, and takes it back when a message comes), not by its whole length."""
-        core = self.core
-        while not self._pred_stop.is_set():
-            if not core.predictions_due():
-                self._pred_wake.wait(LOOK_S)
-                self._pred_wake.clear()
-                continue
-            with self._pred_lock:
-                try:
-                    core.predict_next()
-                except Exception:         # noqa: BLE001 - counted and logged, never fatal
-                    self.counters["prediction_failures"] = \
-                        self.counters.get("prediction_failures", 0) + 1
-                    log.exception("hub %s: a prediction failed", self.name)
-
-    def _stop_worker(self) -> None:
-        """Stop the prediction thread (what it left is drained by the core's finish)."""
-        if self._pred_thread is not None:
-            self._pred_stop.set()
-            self._pred_wake.set()
-            self._pred_thread.join()
-            self._pred_thread = None
+        return bool(self.core.behind() or self.core.predictions_due())
 
     def _chores(self, now: float, slice_s: float, look: bool = True) -> None:
         """Everything but the messages, for about ``slice_s`` (module docstring): a core
         catching up, the live products and files due (when ``look``: :data:`LOOK_S`), the
         predictors' updates."""
         end = time.perf_counter() + slice_s
-        self.result.predictions_behind_max = max(self.result.predictions_behind_max,
-                                                 self.core.predictions_due())
         if self.core.behind():
             self.core.step()
+        self._feed_predictors(end)
         if look:
             self._products_due(now)
-        if self._pred_thread is not None:
-            if self.core.predictions_due():
-                self._pred_wake.set()
+
+    def _feed_predictors(self, end: float) -> None:
+        """The cores' waiting updates to their predictors: to the worker (queued, sent in one
+        batch), and what the worker sent back taken; without a worker (predictors in this
+        process), until ``end`` (perf_counter s)."""
+        core, w = self.core, self._worker
+        if w is None:
+            while core.predictions_due() and time.perf_counter() < end:
+                core.predict_next()
             return
-        while self.core.predictions_due() and time.perf_counter() < end:
-            self.core.predict_next()
+        while core.predictions_due():
+            core.predict_next()
+        w.flush()
+        w.poll()
+        self.result.predictions_behind_max = max(self.result.predictions_behind_max,
+                                                 w.behind())
 
     def _products_due(self, now: float) -> None:
         """The live products of the owned sondes that are due, and one sonde's files (before
@@ -372,12 +359,7 @@ class HubNode:
                 continue          # catching up: nothing to show yet
             if published < PRODUCTS_PER_CHORE and ((o.dirty and now >= o.next_live_s)
                                                    or o.urgent):
-                if not self._pred_lock.acquire(blocking=False):
-                    return            # a prediction is being made: the next look
-                try:
-                    self.publish_products(o)
-                finally:
-                    self._pred_lock.release()
+                self.publish_products(o)
                 published += 1
                 if o.urgent:
                     o.next_files_s = 0.0        # a release, landing or smoothing: files too
@@ -385,12 +367,7 @@ class HubNode:
                 o.next_live_s = now + self.opts.live_interval_s
             if not files_written and o.files_dirty and now >= o.next_files_s \
                     and self.opts.flight_dir is not None:
-                if not self._pred_lock.acquire(blocking=False):
-                    return
-                try:
-                    self._write_files(o)
-                finally:
-                    self._pred_lock.release()
+                self._write_files(o)
                 files_written = True
                 o.next_files_s = now + self.opts.files_interval_s
 
@@ -449,7 +426,7 @@ class HubNode:
         old = self.owned.pop(sonde, None)
         if old is not None:
             self._drop_owned(old)
-        o = self.owned[sonde] = _Owned(sonde)
+        o = self.owned[sonde] = _Owned(sonde, predictor=core.predictor)
         if self.opts.flight_dir is not None:
             d = self.opts.flight_dir / sonde_file_tag(sonde)
             d.mkdir(parents=True, exist_ok=True)
@@ -472,6 +449,8 @@ class HubNode:
     def _drop_owned(self, o: _Owned) -> None:
         if o.unsubscribe is not None:
             o.unsubscribe()
+        if isinstance(o.predictor, RemotePredictor):
+            o.predictor.close()
         if o.fixes is not None:
             with contextlib.suppress(GroundError):
                 o.fixes.close()
@@ -490,6 +469,7 @@ class HubNode:
         if c.cores[s].station.sondes[s].estimates():
             self._publish(hub_topic(self.prefix, s, Kind.PROFILE), c.profile_message(s))
         pred = c.prediction_message(s)
+        self._prediction_lag(o, pred)
         if pred is not None and pred != o.last_prediction:
             o.last_prediction = pred
             self._publish(hub_topic(self.prefix, s, Kind.PREDICTION), pred)
@@ -497,6 +477,24 @@ class HubNode:
         if carp is not None and carp != o.last_carp:
             o.last_carp = carp
             self._publish(hub_topic(self.prefix, s, Kind.CARP), CarpMessage(carp=carp))
+
+    def _prediction_lag(self, o: _Owned, pred: Any) -> None:
+        """Record how far the sonde's predictions are behind its fixes (HubResult), while
+        it descends (a landed sonde's prediction is its landing)."""
+        p = o.predictor
+        if not isinstance(p, RemotePredictor):
+            return
+        tr = self.core.cores[o.sonde].station.sondes[o.sonde].track
+        if tr.landing is not None or tr.release is None:
+            return
+        lag = p.lag_s()
+        if lag is not None:
+            self.result.prediction_lag_s.append(lag)
+        if pred is not None and pred.kind == "sonde" and pred.time_utc_s is not None \
+                and tr.last_t_s is not None:
+            newest = tr.utc_of(tr.last_t_s)
+            if newest is not None:
+                self.result.prediction_age_s.append(max(0.0, newest - pred.time_utc_s))
 
     def _publish(self, topic: str, msg: Message, qos: int = 1) -> None:
         try:
@@ -521,8 +519,12 @@ class HubNode:
 
     def _finish(self) -> None:
         """Every owned sonde finished (run again in order where needed), its final products
-        written and published."""
-        for s in self.core.finish():
+        written and published (after the prediction worker has read every update)."""
+        done = self.core.finish()
+        if self._worker is not None:
+            self._feed_predictors(time.perf_counter())
+            self._worker.sync()
+        for s in done:
             o = self.owned.get(s)
             if o is None:
                 continue
@@ -556,6 +558,10 @@ class HubNode:
             "latency": percentiles_ms(res.latency_s),
             "latency_to_arrival": percentiles_ms(res.transit_s),
             "predictions_behind_max": res.predictions_behind_max,
+            "prediction_lag": percentiles_ms(res.prediction_lag_s),
+            "prediction_age": percentiles_ms(res.prediction_age_s),
+            "prediction_worker": (dict(self._worker.counters) if self._worker is not None
+                                  else None),
             "messages": merged, "connection": dict(self.counters),
             "sondes_heard": sorted(c.merges), "sondes_owned": sorted(c.cores),
             "takeovers": [{"sonde": s, "what": w} for s, w in c.takeovers],
