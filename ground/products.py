@@ -29,6 +29,7 @@ import math
 import os
 import re
 import tempfile
+import time
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, TextIO
@@ -45,11 +46,21 @@ FIXES_HEADER = ("time_utc", "sonde", "lat_deg", "lon_deg", "alt_msl_m", "speed_m
 SUMMARY_VERSION = 1
 
 
+#: The milliseconds of 10000-01-01T00:00:00Z: below it (and from 1970) ``time.gmtime``'s
+#: fields give :func:`iso_utc` the very text of ``datetime.strftime`` in half the time
+#: (it times every row of a fixes CSV).
+_ISO_FAST_END_MS = 253_402_300_800_000
+
+
 def iso_utc(t_s: float | None) -> str | None:
     """POSIX seconds as ISO 8601 UTC with milliseconds and ``Z``; None for None."""
     if t_s is None or not math.isfinite(t_s):
         return None
     ms = round(t_s * 1000.0)
+    if 0 <= ms < _ISO_FAST_END_MS:
+        g = time.gmtime(ms // 1000)
+        return (f"{g.tm_year:04d}-{g.tm_mon:02d}-{g.tm_mday:02d}T{g.tm_hour:02d}:"
+                f"{g.tm_min:02d}:{g.tm_sec:02d}.{ms % 1000:03d}Z")
     dt = datetime.fromtimestamp(ms // 1000, tz=UTC)
     return dt.strftime("%Y-%m-%dT%H:%M:%S") + f".{ms % 1000:03d}Z"
 
@@ -69,8 +80,12 @@ def fix_row(sonde: str, e: Epoch, time_utc_s: float | None = None) -> list[str]:
             _num(e.fix_quality, "d"), _num(e.sats, "d"), _num(e.hdop, ".2f")]
 
 
+#: What makes a CSV field need quotes (RFC 4180).
+_CSV_SPECIAL = re.compile(r'[,"\r\n]')
+
+
 def _csv_field(s: str) -> str:
-    if any(ch in s for ch in ',"\r\n'):
+    if _CSV_SPECIAL.search(s) is not None:
         return '"' + s.replace('"', '""') + '"'
     return s
 
@@ -101,7 +116,7 @@ class FixesCsvWriter:
               rx_time_s: float | None = None) -> None:
         if self._fh is None:
             raise GroundError(f"fixes CSV {self.path} is closed", data=str(self.path))
-        line = ",".join(_csv_field(f) for f in fix_row(sonde, e, time_utc_s)) + "\n"
+        line = ",".join(map(_csv_field, fix_row(sonde, e, time_utc_s))) + "\n"
         try:
             self._fh.write(line)
             self.rows += 1

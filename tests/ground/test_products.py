@@ -4,10 +4,14 @@ from __future__ import annotations
 
 import csv
 import json
+import math
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from ground.errors import GroundError
 from ground.products import (
@@ -117,3 +121,20 @@ def test_summary_design_keys(two_sondes: Station) -> None:
 def test_json_refuses_nan() -> None:
     with pytest.raises(GroundError):
         json_text({"x": float("nan")})
+
+
+@given(st.floats(min_value=-6e10, max_value=2.6e11) | st.sampled_from(
+    [0.0, 0.0004, 0.0005, -0.0005, 253402300799.9994, 253402300799.9996, 951782400.0]))
+def test_iso_utc_is_the_text_of_datetime_strftime(t_s: float) -> None:
+    """The reference: Python's own ``datetime.strftime`` of the millisecond-rounded time
+    (both sides of the fast path's range, year 1970 and 10000, and a leap day)."""
+    ms = round(t_s * 1000.0)
+    try:
+        ref = datetime.fromtimestamp(ms // 1000, tz=UTC).strftime("%Y-%m-%dT%H:%M:%S") + \
+            f".{ms % 1000:03d}Z"
+    except (OverflowError, ValueError, OSError):
+        with pytest.raises((OverflowError, ValueError, OSError)):
+            iso_utc(t_s)
+        return
+    assert iso_utc(t_s) == ref
+    assert iso_utc(math.nan) is None and iso_utc(None) is None
