@@ -98,6 +98,9 @@ CHORES_IDLE_S = 0.02
 #: products and files due (each goes over every owned sonde: done on every pass of the
 #: loop, a hub that keeps up would pay it for every message).
 LOOK_S = 0.05
+#: Station updates queued for the prediction worker that are sent at once, without waiting
+#: for the next look (:meth:`HubNode._feed_predictors`).
+PREDICTION_BATCH = 512
 #: Sondes whose live products are published in one round of chores, at most.
 PRODUCTS_PER_CHORE = 8
 #: Keepalive of a hub's connection (s): a hub that hangs is declared dead by the broker
@@ -327,14 +330,17 @@ class HubNode:
         end = time.perf_counter() + slice_s
         if self.core.behind():
             self.core.step()
-        self._feed_predictors(end)
+        self._feed_predictors(end, look)
         if look:
             self._products_due(now)
 
-    def _feed_predictors(self, end: float) -> None:
-        """The cores' waiting updates to their predictors: to the worker (queued, sent in one
-        batch), and what the worker sent back taken; without a worker (predictors in this
-        process), until ``end`` (perf_counter s)."""
+    def _feed_predictors(self, end: float, look: bool = True) -> None:
+        """The cores' waiting updates to their predictors: to the worker (queued; sent in
+        one batch, and what the worker sent back taken, when ``look`` - every
+        :data:`LOOK_S` - or :data:`PREDICTION_BATCH` updates wait: a send wakes the queue's
+        writing thread, once per pass of the loop it would cost the reading more than the
+        pickling); without a worker (predictors in this process), until ``end``
+        (perf_counter s)."""
         core, w = self.core, self._worker
         if w is None:
             while core.predictions_due() and time.perf_counter() < end:
@@ -342,6 +348,8 @@ class HubNode:
             return
         while core.predictions_due():
             core.predict_next()
+        if not look and w.queued() < PREDICTION_BATCH:
+            return
         w.flush()
         w.poll()
         self.result.predictions_behind_max = max(self.result.predictions_behind_max,

@@ -167,6 +167,10 @@ class PredictionWorker:
         if self._proxies.pop(pid, None) is not None:
             self._out.append(("drop", pid))
 
+    def queued(self) -> int:
+        """Messages queued for the worker since the last :meth:`flush`."""
+        return len(self._out)
+
     def behind(self) -> int:
         """Updates sent that the worker has not read yet."""
         return sum(p.sent - p.seen for p in self._proxies.values())
