@@ -71,13 +71,19 @@ def _ecef_m(lat_deg: float, lon_deg: float, h_m: float) -> tuple[float, float, f
     return pymap3d.geodetic2ecef(lat_deg, lon_deg, h_m)
 
 
+#: The last points' ECEF: a fix is converted about the track's reference and then about
+#: the wind filter's (the same point twice).
+_point_ecef_m = functools.lru_cache(maxsize=8)(_ecef_m.__wrapped__)
+
+
 def geodetic2enu(lat_deg: float, lon_deg: float, h_m: float,
                  ref: tuple[float, float, float]) -> tuple[float, float, float]:
     """East, north, up (m) of a WGS84 point about ``ref`` (lat deg, lon deg, h m):
     ``pymap3d.geodetic2enu``'s own steps (both points to ECEF, the difference rotated by
-    ``uvw2enu``) with the reference's ECEF computed once per reference - the same floats,
-    at half the cost (it ran twice per fix for every fix)."""
-    x1, y1, z1 = pymap3d.geodetic2ecef(lat_deg, lon_deg, h_m)
+    ``uvw2enu``) with the reference's ECEF computed once per reference and the point's
+    once for its two references - the same floats, at a third of the cost (it ran twice
+    per fix for every fix)."""
+    x1, y1, z1 = _point_ecef_m(lat_deg, lon_deg, h_m)
     x2, y2, z2 = _ecef_m(*ref)
     return pymap3d.uvw2enu(x1 - x2, y1 - y2, z1 - z2, ref[0], ref[1])
 
