@@ -84,6 +84,17 @@ def hub_progress(prog: str) -> Any:
     return show
 
 
+def smoothing_child() -> None:
+    """The smoothing process's start: it dies with the hub, and leaves Ctrl-C (the
+    terminal's SIGINT, sent to the whole process group) to the hub, which then finishes
+    its sondes - smoothing them here (a worker interrupted too broke the pool: the hub
+    ended with an internal error and no smoothed products)."""
+    from ground.viz.procs import die_with_parent
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent()
+
+
 def smoothing_ready() -> bool:
     """The smoothing worker's first job: its imports, before a landing needs them."""
     import ground.station  # noqa: F401
@@ -94,7 +105,6 @@ def smoothing_ready() -> bool:
 def run(args: argparse.Namespace) -> int:
     from ground.net.hub import CoreSettings
     from ground.net.node import HubNode, HubOptions
-    from ground.viz.procs import die_with_parent
     from tools.cmd_carp import live_predictor_from_args
     from tools.cmd_ground import end_on_stdin_eof, station_settings
     from tools.errors import UsageError
@@ -122,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
     # waiting on a lock for ever; a fork server outlived a hub killed with SIGKILL), dying
     # with us, and warmed up now
     pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=die_with_parent)
+                               initializer=smoothing_child)
     pool.submit(smoothing_ready)
     settings = CoreSettings(sonde=kwargs["sonde"], ground_msl_m=kwargs["ground_msl_m"],
                             bin_m=kwargs["bin_m"], make_predictor=make_predictor,

@@ -29,6 +29,7 @@ import logging
 import multiprocessing
 import os
 import queue
+import signal
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -271,9 +272,12 @@ class _Run:
 
 
 def _main(make: Callable[[], Any], inbox: Any, outbox: Any, nice: int) -> None:
-    """The worker process: batches in, states out, until None (or the hub dies)."""
+    """The worker process: batches in, states out, until None (or the hub dies). Ctrl-C
+    (the terminal's SIGINT, sent to the whole process group) is the hub's to handle: it
+    stops reading and then waits here for the last predictions."""
     from ground.viz.procs import die_with_parent
 
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     die_with_parent()
     with contextlib.suppress(OSError):
         os.nice(nice)

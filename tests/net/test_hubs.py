@@ -108,3 +108,39 @@ def test_a_killed_hub_hands_its_sonde_over_within_5_s_and_nothing_is_lost(
             assert mine == alone, f"{sonde}/{f} differs"
     doc = json.loads((tmp_path / survivor / "1" / "summary.json").read_text())
     assert doc["sondes"][0]["landed"] is not None and doc["merge"]["gaps"] == 0
+
+
+def test_ctrl_c_ends_a_hub_with_its_smoothed_products_and_predictions(
+        broker, recorded, tmp_path) -> None:
+    """Ctrl-C in a terminal interrupts the hub's whole process group - its smoothing and
+    prediction processes too: the hub must still finish its sondes (smoothed, with their
+    predictions) and exit 0."""
+    log = open(tmp_path / "h.log", "w")  # noqa: SIM115 - the child's
+    p = subprocess.Popen(
+        [sys.executable, "-m", "tools.cli", "hub", "--broker", f"{broker.url}/chutewind",
+         "--name", "h", "--flight-dir", str(tmp_path / "h"), "--ground-msl", "0",
+         "--predict-every-s", "10"],
+        stdout=subprocess.DEVNULL, stderr=log, cwd=REPO, start_new_session=True,
+        env=dict(os.environ, PYTHONPATH=str(REPO)))
+    try:
+        wait_listening(tmp_path, ["h"])
+        rep = Replayer(parse_mqtt(f"{broker.url}/chutewind"), sorted(RADIOS), speed=100.0)
+        assert rep.connect()
+        stats = rep.run(recorded, timeout_s=10.0)
+        rep.close()
+        time.sleep(0.5)
+        os.killpg(p.pid, signal.SIGINT)             # as a terminal's Ctrl-C does
+        assert p.wait(60) == 0, (tmp_path / "h.log").read_text()
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    text = (tmp_path / "h.log").read_text()
+    assert "internal error" not in text and "Traceback" not in text, text
+    assert stats.acked == stats.sent == len(recorded)
+    assert json.loads((tmp_path / "h" / "hub.json").read_text())["stopped_by"] == "interrupted"
+    for sonde in ("1", "2"):
+        doc = json.loads((tmp_path / "h" / sonde / "summary.json").read_text())
+        entry = doc["sondes"][0]
+        assert entry["landed"] is not None and entry["wind"]["smoothed"], entry
+        assert entry["predicted_impacts"] and doc["prediction"]["counters"]["sonde_predictions"]
