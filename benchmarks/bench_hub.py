@@ -27,7 +27,13 @@ Figures, per run (2 hubs, then 1 hub, the same receptions):
   the latency; whole, and before the end's finishing of the sondes), and the fixes per second it merged and ran through the core - the unit of
   docs/network.md's multi-machine plan;
 - what the machine's cores did during the replay (``cpu_during_replay``): the CPU seconds
-  of the load generator, of Mosquitto and of each hub over the replay's wall time;
+  of the load generator, of Mosquitto and of each hub over the replay's wall time, and of
+  each hub's child processes (``hub_workers_s``: its prediction worker and smoothing);
+- that the latency was not bought by dropping products: per hub, how far its predictions
+  were behind its fixes (``prediction_lag``: data time, sampled at every publication of a
+  descending sonde's products; ``prediction_age``: the newest sonde prediction's age
+  against the newest fix, which adds the time between predictions) and its prediction
+  worker's CPU (``prediction_worker.cpu_s``, the whole run);
 - baselines in the same run: the replay's own lateness against the recorded pace (how late
   this machine let it send), and the machine's load average.
 

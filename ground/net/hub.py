@@ -36,10 +36,11 @@ a hub killed mid-flight, the survivor's products byte-equal to a single hub's).
 
 **Predictions off the fixes' path.** The impact predictor (and the CARP) of a sonde sees
 every update of its station core, but later: the updates wait in a queue that the node
-empties when no message is waiting (:meth:`HubCore.predict_next`), so that a prediction
-(milliseconds of integration) never delays the wind estimate of the next fix of any sonde.
-The predictor depends only on the updates it is given, in order - the same predictions,
-later.
+empties between reads (:meth:`HubCore.predict_next`), so that a prediction (milliseconds
+of integration) never delays the wind estimate of the next fix of any sonde. The
+predictor depends only on the updates it is given, in order - the same predictions,
+later; the hub process gives its cores predictors that run in a process of their own
+(:mod:`ground.net.predict_worker`), this core does not know the difference.
 """
 
 from __future__ import annotations
