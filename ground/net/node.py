@@ -8,10 +8,10 @@ predictors and the CARP run in a process of their own at a lower OS priority
 (:class:`ground.net.predict_worker.PredictionWorker`): the cores' updates are handed to it
 in order, in batches, between two reads, and its predictions come back to be published;
 a prediction - tens of milliseconds of integration - takes neither the interpreter nor,
-when the machine is busy, the core from the reading of the fixes. Messages go to the core as paho reads them,
-one at a time, in the order the broker delivered them; between two reads of the socket
-the node does its *chores*, for about :data:`CHORES_BUSY_S` while messages come and
-:data:`CHORES_IDLE_S` when none wait: a core that took a sonde over catches up, the
+when the machine is busy, the core from the reading of the fixes. Messages go to the core
+as paho reads them, one at a time, in the order the broker delivered them; between two
+reads of the socket the node does its *chores*, for about :data:`CHORES_BUSY_S` while
+messages come and :data:`CHORES_IDLE_S` when none wait: a core that took a sonde over catches up, the
 live products of the sondes this hub owns are published (retained, ``PREFIX/hub/SONDE/
 status|profile|prediction|carp``, every ``live_interval_s`` while they change, at once on a
 release, landing or smoothing) and their files written (``FLIGHT_DIR/SONDE/profile.csv``,
