@@ -162,8 +162,9 @@ def run(messages: list[Recorded], n_hubs: int, folder: Path, predict_every_s: fl
         broker_cpu0, rep_cpu0 = process_cpu_s(broker.proc.pid), time.process_time()
         hub_cpu0 = [process_cpu_s(p.pid) for p, _ in hubs]
         kids_cpu0 = [children_cpu_s(p.pid) for p, _ in hubs]
-        print(f"  {n_hubs} hub(s): replaying {len(messages)} messages "
-              f"({messages[-1].t_s - messages[0].t_s:.0f} s) ...", flush=True)
+        span_s = max(messages[-1].t_s - messages[0].t_s, 1e-9)
+        print(f"  {n_hubs} hub(s): replaying {len(messages)} messages ({span_s:.0f} s, "
+              f"{len(messages) / span_s:.0f} copies/s) ...", flush=True)
         st = rep.run(messages, timeout_s=30.0)
         rep_cpu = time.process_time() - rep_cpu0
         replay_cpu = {"load_generator_s": round(rep_cpu, 2),
@@ -266,7 +267,8 @@ def main() -> int:
                     help="seconds of the timeline replayed (from the first fixes)")
     ap.add_argument("--alt-min-m", type=float, default=300.0)
     ap.add_argument("--alt-max-m", type=float, default=900.0)
-    ap.add_argument("--stagger-s", type=float, default=20.0)
+    ap.add_argument("--stagger-s", type=float, default=2.0,
+                    help="releases spread over S s (default 2: the window is at the full load)")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--predict-every-s", type=float, default=5.0,
                     help="the hubs' impact predictions, every S s of each sonde's data "
