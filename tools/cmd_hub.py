@@ -105,6 +105,7 @@ def smoothing_ready() -> bool:
 def run(args: argparse.Namespace) -> int:
     from ground.net.hub import CoreSettings
     from ground.net.node import HubNode, HubOptions
+    from ground.viz.procs import sigint_ignored_by_children
     from tools.cmd_carp import live_predictor_from_args
     from tools.cmd_ground import end_on_stdin_eof, station_settings
     from tools.errors import UsageError
@@ -133,7 +134,8 @@ def run(args: argparse.Namespace) -> int:
     # with us, and warmed up now
     pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
                                initializer=smoothing_child)
-    pool.submit(smoothing_ready)
+    with sigint_ignored_by_children():
+        pool.submit(smoothing_ready)    # the process starts here, ignoring Ctrl-C from birth
     settings = CoreSettings(sonde=kwargs["sonde"], ground_msl_m=kwargs["ground_msl_m"],
                             bin_m=kwargs["bin_m"], make_predictor=make_predictor,
                             executor=pool)

@@ -150,7 +150,10 @@ class PredictionWorker:
         self._proc = self._ctx.Process(target=_main, args=(self._make, self._to, self._from,
                                                            self._nice),
                                        name=self._name, daemon=True)
-        self._proc.start()
+        from ground.viz.procs import sigint_ignored_by_children
+
+        with sigint_ignored_by_children():
+            self._proc.start()
         return self
 
     def new_predictor(self) -> RemotePredictor:

@@ -1,11 +1,15 @@
 """What the live-view options and child processes need without importing rerun (0.5 s): the
-viewer's conventional ports, the parent-death signal for children and their stopping."""
+viewer's conventional ports, the parent-death signal for children, Ctrl-C kept from them,
+and their stopping."""
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import subprocess
 import sys
+import threading
+from collections.abc import Iterator
 
 #: The native viewer's conventional gRPC port (rerun's default).
 DEFAULT_VIEWER_PORT = 9876
@@ -22,6 +26,27 @@ def die_with_parent() -> None:
 
         libc = ctypes.CDLL(None, use_errno=True)
         libc.prctl(1, signal.SIGTERM, 0, 0, 0)      # 1 = PR_SET_PDEATHSIG
+
+
+@contextlib.contextmanager
+def sigint_ignored_by_children() -> Iterator[None]:
+    """Child processes started inside the block ignore SIGINT from their first instruction.
+
+    A terminal's Ctrl-C goes to the whole process group. A child that sets SIG_IGN itself
+    does so only after its imports, and a Ctrl-C before then interrupts it with a
+    KeyboardInterrupt. Here SIGINT is ignored while the block runs. An ignored signal stays
+    ignored across exec, and a Python child then keeps it ignored (its KeyboardInterrupt
+    handler replaces only the default). A Ctrl-C that comes during the block itself - the
+    few milliseconds of a process start - is lost. Outside the main thread it does nothing
+    (only the main thread may set signal handlers)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 def terminate(proc: subprocess.Popen, timeout_s: float = 5.0) -> None:
