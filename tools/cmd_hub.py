@@ -88,7 +88,8 @@ def smoothing_child() -> None:
     """The smoothing process's start: it dies with the hub, and leaves Ctrl-C (the
     terminal's SIGINT, sent to the whole process group) to the hub, which then finishes
     its sondes - smoothing them here (a worker interrupted too broke the pool: the hub
-    ended with an internal error and no smoothed products)."""
+    ended with an internal error and no smoothed products). :func:`run` starts it with
+    SIGINT ignored already, so that a Ctrl-C during its imports cannot reach it either."""
     from ground.viz.procs import die_with_parent
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ground.station import Update, UpdateKind
+from ground.viz.procs import sigint_ignored_by_children
 
 log = logging.getLogger(__name__)
 
@@ -150,8 +151,6 @@ class PredictionWorker:
         self._proc = self._ctx.Process(target=_main, args=(self._make, self._to, self._from,
                                                            self._nice),
                                        name=self._name, daemon=True)
-        from ground.viz.procs import sigint_ignored_by_children
-
         with sigint_ignored_by_children():
             self._proc.start()
         return self
@@ -277,7 +276,9 @@ class _Run:
 def _main(make: Callable[[], Any], inbox: Any, outbox: Any, nice: int) -> None:
     """The worker process: batches in, states out, until None (or the hub dies). Ctrl-C
     (the terminal's SIGINT, sent to the whole process group) is the hub's to handle: it
-    stops reading and then waits here for the last predictions."""
+    stops reading and then waits here for the last predictions. The worker is started with
+    SIGINT ignored already (:meth:`PredictionWorker.start`); ignoring it here too covers a
+    start outside the main thread, where that cannot be arranged."""
     from ground.viz.procs import die_with_parent
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)

@@ -359,12 +359,10 @@ def read_aspen_qc_csv(path: str | Path) -> AspenProfile:
     """
     p = Path(path)
     try:
-        raw = p.read_bytes()
-        if raw[:2] == b"\x1f\x8b":
-            raw = gzip.decompress(raw)
-        lines = raw.decode("utf-8").splitlines()
-    except (OSError, EOFError, gzip.BadGzipFile, zlib.error, UnicodeDecodeError) as exc:
-        raise GroundError(f"cannot read ASPEN QC CSV {p}: {exc}", data=str(p)) from exc
+        lines = read_maybe_gzip(p).decode("utf-8").splitlines()
+    except (GroundError, UnicodeDecodeError) as exc:
+        why = exc.__cause__ if isinstance(exc, GroundError) and exc.__cause__ else exc
+        raise GroundError(f"cannot read ASPEN QC CSV {p}: {why}", data=str(p)) from exc
     params: dict[str, str] = {}
     i = 0
     while i < len(lines) and lines[i].startswith("#"):
