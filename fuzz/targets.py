@@ -28,11 +28,13 @@ inputs is a finding.
 
 from __future__ import annotations
 
+import atexit
 import json
 import math
 import os
 import random
 import re
+import shutil
 import sys
 import tempfile
 import tomllib
@@ -397,7 +399,7 @@ def station(data: bytes) -> None:
 
 # --- loaders ---------------------------------------------------------------------------------
 class _Scratch:
-    """A private temporary folder for loaders that read files."""
+    """A private temporary folder for loaders that read files (removed at exit)."""
 
     _dir: Path | None = None
 
@@ -405,6 +407,7 @@ class _Scratch:
     def path(cls, name: str, data: bytes) -> Path:
         if cls._dir is None:
             cls._dir = Path(tempfile.mkdtemp(prefix="chutewind-fuzz-"))
+            atexit.register(shutil.rmtree, cls._dir, ignore_errors=True)
             repo = Path(__file__).resolve().parents[1]
             csv = repo / "firmware_sim" / "scenarios" / "oun_2023-05-22_12z.csv"
             if csv.exists():  # scenarios that name it (wind.csv) find it beside them

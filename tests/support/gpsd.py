@@ -88,8 +88,10 @@ def gpsfake_replay(log: Path | bytes, timeout_s: float = 120.0) -> tuple[list[st
             path = Path(log)
         for _ in range(GPSFAKE_ATTEMPTS):
             cmd = [str(exe), "-1", "-p", "-q", "-P", str(free_port()), str(path)]
+            # gpsfake names gpsd's control socket $TMPDIR/gpsfake-PID.sock and leaves it
+            # behind: in our folder it goes with the folder
             proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s,
-                                  cwd=tmp, check=False)
+                                  cwd=tmp, check=False, env={**os.environ, "TMPDIR": tmp})
             if proc.returncode == 0:
                 return parse_reports(proc.stdout)
             errors.append(f"gpsfake failed ({proc.returncode}): {proc.stderr[-1500:]}")
