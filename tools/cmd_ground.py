@@ -15,6 +15,7 @@ import sys
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass
 from typing import Any
 
 from physics.units import FT_M
@@ -307,120 +308,197 @@ def _unused_name(path: Any) -> Any:
 
 
 # --- run --------------------------------------------------------------------------------------
-def run(args: argparse.Namespace) -> int:
-    from ground.folders import default_flight_dir
-    from ground.session import ProductPaths, Session, background_pool
-    from ground.sources.files import open_source
-    from ground.station import Station
-    from protocol.clock import RealClock, VirtualClock
-    from protocol.links import parse_link
-    from protocol.links.spec import FileSpec, MqttSpec
-    from tools.cmd_review import viewer_settings
-    from tools.errors import UsageError
+PROG = "chutewind ground"
 
-    prog = "chutewind ground"
+
+def run(args: argparse.Namespace) -> int:
+    """``chutewind ground``: check every option and open the source before any output is
+    made (a mistake leaves no folder behind), then the station, its publishing and its
+    recording, the session to its end, and the closing report."""
+    from ground.session import ProductPaths
+    from protocol.links import parse_link
+    from protocol.links.spec import FileSpec
+    from tools.cmd_carp import live_predictor_from_args
+    from tools.cmd_review import viewer_settings
+    from tools.netopts import publish_settings
+
     kwargs = station_settings(args)
     view = viewer_settings(args)
-    check_number("--quiet-s", args.quiet_s, 0.0, 86400.0)
-    if isinstance(args.baud, int) and args.baud <= 0:
-        raise UsageError(f"--baud must be a positive integer or auto, got {args.baud}")
-    from tools.netopts import mqtt_auth, publish_settings, start_publishing
-
+    _check_link_options(args)
     publishing = publish_settings(args)
     source_spec = parse_link(args.source)
     is_file = isinstance(source_spec, FileSpec)
-    is_mqtt = isinstance(source_spec, MqttSpec)
-    if is_file:
-        # files: receive times come from the file; a virtual clock stamps what records none,
-        # so two runs over one file agree; "recorded" pacing needs real time
-        clock = RealClock() if args.timing == "recorded" else VirtualClock()
-        flight_dir = args.flight_dir
-    else:
-        clock = RealClock()
-        flight_dir = args.flight_dir if args.flight_dir is not None else default_flight_dir()
+    clock, flight_dir = _clock_and_folder(args, is_file)
     paths = ProductPaths.resolve(flight_dir, rawlog=args.rawlog, fixes_csv=args.fixes_csv,
                                  profile_csv=args.profile_csv, summary_json=args.summary_json)
-    # the prediction options (a prior read from a file) are checked before any output, and
-    # the source is opened first: a source that cannot be opened leaves no folder behind
-    from tools.cmd_carp import live_predictor_from_args
-
+    # a prior read from a file is checked before any output, the source opened before the
+    # folder is made
     live = live_predictor_from_args(args, kwargs["sonde"], kwargs["ground_msl_m"],
                                     kwargs["bin_m"])
-    if is_file:
-        link, kind = open_source(args.source, clock=clock, timing=args.timing)
-    else:
-        from protocol.links import open_link
+    link, kind = _open_source(args, source_spec, clock, is_file)
+    _closing_link_on_error(link, paths.prepare)
+    _announce_link(link, kind, args.quiet)
+    setup = _Setup(args=args, station_kwargs=kwargs, view=view, publishing=publishing,
+                   live=live, source_spec=source_spec, is_file=is_file, clock=clock,
+                   paths=paths)
+    session, rec, pool, net = _start_station(setup, link, kind)
+    _run_session(args, session, link, rec, pool, net, paths)
+    report_end(PROG, session, args)
+    write_prediction_maps(PROG, live, paths, args)
+    return 0
 
-        auth = mqtt_auth(args, source_spec) if is_mqtt else None
-        link, kind = open_link(args.source, clock=clock, baud=args.baud, mqtt_auth=auth), "live"
+
+@dataclass(frozen=True, kw_only=True)
+class _Setup:
+    """What :func:`run` settled before the station starts: the options, the station's
+    settings, the viewer's, publishing, the live predictor, the source and its clock, the
+    product paths."""
+
+    args: argparse.Namespace
+    station_kwargs: dict[str, Any]
+    view: dict[str, Any]
+    publishing: Any
+    live: Any
+    source_spec: Any
+    is_file: bool
+    clock: Any
+    paths: Any
+
+
+def _check_link_options(args: argparse.Namespace) -> None:
+    from tools.errors import UsageError
+
+    check_number("--quiet-s", args.quiet_s, 0.0, 86400.0)
+    if isinstance(args.baud, int) and args.baud <= 0:
+        raise UsageError(f"--baud must be a positive integer or auto, got {args.baud}")
+
+
+def _clock_and_folder(args: argparse.Namespace, is_file: bool) -> tuple[Any, Any]:
+    """The station's clock and its flight folder. A file: receive times come from the file
+    and a virtual clock stamps what records none, so two runs over one file agree
+    ("recorded" pacing needs real time); products only where asked. A live link: real time,
+    and a folder of its own by default (``flights/<UTC time>/``)."""
+    from ground.folders import default_flight_dir
+    from protocol.clock import RealClock, VirtualClock
+
+    if is_file:
+        return (RealClock() if args.timing == "recorded" else VirtualClock()), args.flight_dir
+    return RealClock(), (args.flight_dir if args.flight_dir is not None
+                         else default_flight_dir())
+
+
+def _open_source(args: argparse.Namespace, spec: Any, clock: Any, is_file: bool
+                 ) -> tuple[Any, str]:
+    """(the open link, its kind: the file's format or ``"live"``)."""
+    if is_file:
+        from ground.sources.files import open_source
+
+        return open_source(args.source, clock=clock, timing=args.timing)
+    from protocol.links import open_link
+    from protocol.links.spec import MqttSpec
+    from tools.netopts import mqtt_auth
+
+    auth = mqtt_auth(args, spec) if isinstance(spec, MqttSpec) else None
+    return open_link(args.source, clock=clock, baud=args.baud, mqtt_auth=auth), "live"
+
+
+def _closing_link_on_error(link: Any, step: Any) -> Any:
+    """``step()``; the link closed if it fails (the error goes on)."""
     try:
-        paths.prepare()
+        return step()
     except BaseException:
         link.close()
         raise
+
+
+def _announce_link(link: Any, kind: str, quiet: bool) -> None:
+    """Where the sonde connects: a pty's far end, a socket's address."""
+    if quiet:
+        return
     far = getattr(link, "far_end_path", None)
-    if far and not args.quiet:
-        print(f"{prog}: pty ready, connect the sonde to {far}", file=sys.stderr, flush=True)
-    if kind == "live" and getattr(link, "local_address", None) is not None and not args.quiet:
-        host, port = link.local_address[:2]  # type: ignore[attr-defined]
-        print(f"{prog}: listening on {host}:{port}", file=sys.stderr, flush=True)
+    if far:
+        print(f"{PROG}: pty ready, connect the sonde to {far}", file=sys.stderr, flush=True)
+    if kind == "live" and getattr(link, "local_address", None) is not None:
+        host, port = link.local_address[:2]
+        print(f"{PROG}: listening on {host}:{port}", file=sys.stderr, flush=True)
+
+
+def _start_station(setup: _Setup, link: Any, kind: str) -> tuple[Any, Any, Any, Any]:
+    """The station with its predictor, publisher and Rerun recording, and the session that
+    runs it: (session, recording, smoothing pool, publisher), the last three possibly
+    None."""
+    from ground.session import Session, background_pool
+    from ground.station import Station
+    from protocol.links.spec import MqttSpec
+    from tools.netopts import start_publishing
+
+    args, live, paths, clock, is_file = (setup.args, setup.live, setup.paths, setup.clock,
+                                         setup.is_file)
     # live: a landing's smoothing runs beside the loop, not in it (ground.session docstring)
     pool = None if is_file else background_pool("smoother")
     # an mqtt:// source: a stream per topic (station and sonde), so more of them
-    station = Station(clock=clock, executor=pool, max_streams=4096 if is_mqtt else 64, **kwargs)
+    is_mqtt = isinstance(setup.source_spec, MqttSpec)
+    station = Station(clock=clock, executor=pool, max_streams=4096 if is_mqtt else 64,
+                      **setup.station_kwargs)
     if live is not None:
         station.subscribe(live.observe)
-    net = None if publishing is None else start_publishing(args, publishing, station, live,
-                                                           clock, not is_file)
+    net = None if setup.publishing is None else start_publishing(
+        args, setup.publishing, station, live, clock, not is_file)
     summary_hook = None if live is None else live.apply_to_summary
     if net is not None:
         summary_hook = net.summary_hook(summary_hook)
-    rrd = args.rrd or (paths.flight_dir / "flight.rrd" if paths.flight_dir is not None
-                       else None)
-    if not is_file and paths.rawlog is not None and paths.rawlog.is_file() \
-            and paths.rawlog.stat().st_size > 0:
-        # a station restarted into its flight folder (after a crash): the raw log goes on,
-        # nothing of the earlier run's is overwritten that the raw log cannot give back
-        if rrd is not None and args.rrd is None:
-            rrd = _unused_name(rrd)
-        if not args.quiet:
-            print(f"{prog}: {paths.rawlog} holds an earlier run: appending to it; this run's "
-                  f"products cover this run, `chutewind replay {paths.rawlog}` the whole "
-                  "flight", file=sys.stderr, flush=True)
+    rrd = _recording_path(args, paths, is_file)
     rec = None
     if rrd is not None:
         from ground.viz.recording import FlightRecording
 
-        try:
-            rec = FlightRecording.start(station, rrd, predictor=live,
-                                        replay=is_file and args.timing == "fast",
-                                        name=f"chutewind ground {args.source}", **view)
-        except BaseException:
-            link.close()
-            raise
+        rec = _closing_link_on_error(link, lambda: FlightRecording.start(
+            station, rrd, predictor=live, replay=is_file and args.timing == "fast",
+            name=f"chutewind ground {args.source}", **setup.view))
         if not args.quiet:
             for line in rec.describe():
-                print(f"{prog}: {line}", file=sys.stderr, flush=True)
+                print(f"{PROG}: {line}", file=sys.stderr, flush=True)
     session = Session(station, link, paths, live=not is_file, source=args.source,
                       source_kind=kind, units=args.units, exit_on_landing=args.exit_on_landing,
                       quiet_s=args.quiet_s, progress_interval_s=args.progress_s,
                       progress=None if args.quiet or (is_file and args.timing == "fast")
-                      else progress_printer(prog),
+                      else progress_printer(PROG),
                       link_clock=clock, summary_hook=summary_hook)
     if not args.quiet:
         what = f"{kind} file" if is_file else "live link"
         dest = str(paths.flight_dir) if paths.flight_dir is not None else "the paths given"
-        print(f"{prog}: reading {args.source} ({what}); products to {dest}",
+        print(f"{PROG}: reading {args.source} ({what}); products to {dest}",
               file=sys.stderr, flush=True)
+    return session, rec, pool, net
+
+
+def _recording_path(args: argparse.Namespace, paths: Any, is_file: bool) -> Any:
+    """The Rerun recording's path (``--rrd``, else the flight folder's ``flight.rrd``, else
+    none). A live station restarted into its flight folder (after a crash) appends to the
+    raw log and overwrites nothing the raw log cannot give back: its recording then gets an
+    unused name."""
+    rrd = args.rrd or (paths.flight_dir / "flight.rrd" if paths.flight_dir is not None
+                       else None)
+    if not is_file and paths.rawlog is not None and paths.rawlog.is_file() \
+            and paths.rawlog.stat().st_size > 0:
+        if rrd is not None and args.rrd is None:
+            rrd = _unused_name(rrd)
+        if not args.quiet:
+            print(f"{PROG}: {paths.rawlog} holds an earlier run: appending to it; this run's "
+                  f"products cover this run, `chutewind replay {paths.rawlog}` the whole "
+                  "flight", file=sys.stderr, flush=True)
+    return rrd
+
+
+def _run_session(args: argparse.Namespace, session: Any, link: Any, rec: Any, pool: Any,
+                 net: Any, paths: Any) -> None:
+    """The session to its end under Ctrl-C/SIGTERM; then the recording, the smoothing pool
+    and the publisher closed (whatever happened), and the last progress line."""
     if args.end_on_stdin_eof:
         end_on_stdin_eof(session)
     try:
         with stop_on_signals(session):
-            try:
-                session.open_outputs()
-            except BaseException:
-                link.close()
-                raise
+            _closing_link_on_error(link, session.open_outputs)
             session.run()
     finally:
         if rec is not None:
@@ -428,9 +506,6 @@ def run(args: argparse.Namespace) -> int:
         if pool is not None:
             pool.shutdown(wait=True)
         if net is not None:
-            net.close(prog, paths.run_json, args.quiet)
+            net.close(PROG, paths.run_json, args.quiet)
     if not args.quiet and session.station.sondes and session.progress is None:
-        print(f"{prog}: {format_progress(session)}", file=sys.stderr)
-    report_end(prog, session, args)
-    write_prediction_maps(prog, live, paths, args)
-    return 0
+        print(f"{PROG}: {format_progress(session)}", file=sys.stderr)
