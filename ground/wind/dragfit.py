@@ -40,12 +40,16 @@ import copy
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ground.sonde import SondeParams
-from ground.wind.filter import FilterHistory, WindEstimate
+from ground.wind.filter import FilterHistory, Measurement, WindEstimate
 from physics.units import G0_MS2
+
+if TYPE_CHECKING:
+    from scipy.optimize import OptimizeResult
 
 #: ln 2: the sonde file's horizontal drag is known to a factor of two (docs/winds.md)
 PRIOR_LN_SIGMA = math.log(2.0)
@@ -226,94 +230,28 @@ def fit_transient(history: FilterHistory, smoothed: Sequence[WindEstimate],
     The ratio ``r`` is what the filter needs (it applies ``c`` itself); the drag it reports,
     ``cd_horizontal``, is ``c r`` times the sonde file's (seed eq. 1: ``k = c r 0.5 rho CDx
     Ax V / m``, the file's mass and area), and its sigma includes that of ``c``."""
-    from scipy.optimize import least_squares
-
     cfg = config if config is not None else DragFitConfig()
     sonde = history.sonde
     recs = [m for m in history.records if m.vel_e_ms is not None]
     if not recs or not smoothed:
         return unobserved(sonde, "no GPS velocity", cfg)
-    recs = [m for m in recs if m.t_s <= recs[0].t_s + cfg.window_s]
-    # the canopy is open from the strongest deceleration on (a dropsonde's opens seconds
-    # after the exit, which it flies ballistically): the fit starts there
-    if len(recs) >= 2:
-        dv = [math.hypot(b.vel_e_ms - a.vel_e_ms, b.vel_n_ms - a.vel_n_ms)  # type: ignore[operator]
-              / max(b.t_s - a.t_s, 1e-3) for a, b in zip(recs[:-1], recs[1:], strict=True)]
-        half = [i for i, m in enumerate(recs[:-1]) if m.t_s <= recs[0].t_s + 0.5 * cfg.window_s]
-        recs = recs[max(half, key=lambda i: dv[i]):]
+    recs = _release_window(recs, cfg.window_s)
     t0 = recs[0].t_s
     if len(recs) < cfg.min_points or smoothed[0].t_s > t0 + 1.0:
         return unobserved(sonde, "too few velocities in the release window", cfg)
     tm = np.array([m.t_s for m in recs])
-    vme = np.array([m.vel_e_ms for m in recs])
-    vmn = np.array([m.vel_n_ms for m in recs])
-    sig = np.array([m.sigma_vel_ms or history.config.sigma_vel_ms for m in recs])
     model = _Transient(t0, float(tm[-1]), cfg.step_s, smoothed, sonde)
-    knots = (np.arange(cfg.first_knot_m, model.depth_m[-1], cfg.knot_spacing_m).tolist()
-             if cfg.knot_spacing_m > 0 else [])
-    idx = np.minimum(np.round((tm - t0) / cfg.step_s).astype(int), len(model.grid) - 1)
-
-    def residuals(p: np.ndarray, m: _Transient, curved: bool) -> np.ndarray:
-        oe, on = m.velocities(p, curved)
-        return np.concatenate([(oe[idx] - vme) / sig, (on[idx] - vmn) / sig,
-                               [p[-1] / cfg.prior_ln_sigma]])
-
-    lo, hi = math.log(cfg.ratio_bounds[0]), math.log(cfg.ratio_bounds[1])
-
-    def fit(p0: list[float], m: _Transient, curved: bool):  # noqa: ANN202 - OptimizeResult
-        p0[-1] = min(max(p0[-1], lo), hi)
-        return least_squares(residuals, p0, args=(m, curved), x_scale=m.scales(curved),
-                             loss="soft_l1", f_scale=3.0,
-                             bounds=([-np.inf] * (len(p0) - 1) + [lo],
-                                     [np.inf] * (len(p0) - 1) + [hi]))
-
-    straight = fit([vme[-1], vmn[-1], 0.0, 0.0, vme[0], vmn[0], 0.0], model, False)
-    lin = straight
-    # the wind straight in depth, or bending at the knots if its residuals pay for that
-    # (the Bayesian information criterion)
-    bent_model = model.bent(knots)
-    extra = bent_model.n_params(False) - len(straight.x)
-    if extra:
-        bent = fit(list(straight.x[:4]) + [0.0] * extra + list(straight.x[4:]), bent_model,
-                   False)
-        if _bic(bent.fun[:-1], len(bent.x)) < _bic(straight.fun[:-1], len(straight.x)):
-            model, lin = bent_model, bent
+    fx = _Fixes.on_grid(recs, tm, model, history.config.sigma_vel_ms)
+    model, lin = _fit_wind(model, fx, cfg)
     p = lin.x
     airspeed0 = math.hypot(p[-3] - p[0], p[-2] - p[1])
     oe, on = model.velocities(p, False)
-    resid = np.hypot(oe[idx] - vme, on[idx] - vmn)
+    resid = np.hypot(oe[fx.idx] - fx.vel_e, on[fx.idx] - fx.vel_n)
     rms = float(np.sqrt(np.mean(resid * resid)))
-    if airspeed0 < cfg.min_transient_ms:
-        return unobserved(sonde, f"no release transient (airspeed {airspeed0:.1f} m/s at the "
-                                 "first fix)", cfg)
-    if rms > cfg.max_residual_ms:
-        return unobserved(sonde, f"the transient does not follow the drag law (residual "
-                                 f"{rms:.2f} m/s: canopy deployment, receiver)", cfg)
-    if not lo + _BOUND_MARGIN < p[-1] < hi - _BOUND_MARGIN:
-        return unobserved(sonde, "the drag fit ran to its bound", cfg)
-    vmis = model.vertical_mismatch(p)
-    if vmis > cfg.max_vertical_mismatch_ms:
-        return unobserved(sonde, f"the descent rate does not follow the fitted transient "
-                                 f"(RMS {vmis:.1f} m/s)", cfg)
-    # the shape's own uncertainty: ln r with the wind let curve as well
-    alt = fit(list(p[:4]) + [0.0, 0.0] + list(p[4:]), model, True).x
-    res = lin.fun[:2 * len(idx)]
-    dof = max(len(res) - len(p), 1)
-    chi2 = float(res @ res) / dof
-    try:
-        cov = np.linalg.inv(lin.jac.T @ lin.jac)
-        formal = math.sqrt(max(cov[-1, -1], 0.0) * max(chi2, 1.0))
-    except np.linalg.LinAlgError:
-        formal = cfg.prior_ln_sigma
-    # the start: a law that holds from the strongest deceleration on gives the same drag
-    # from the next fix on; a canopy still opening does not
-    n = len(idx)
-    later = _refit(p, np.arange(1, n), idx, vme, vmn, sig, model, cfg)
-    # ... and every other fix gives it again (a sampling the law does not care about)
-    even = _refit(p, np.arange(0, n, 2), idx, vme, vmn, sig, model, cfg)
-    odd = _refit(p, np.arange(1, n, 2), idx, vme, vmn, sig, model, cfg)
-    ln_sigma = math.sqrt(formal ** 2 + (alt[-1] - p[-1]) ** 2 + (later - p[-1]) ** 2
-                         + 0.25 * (even - odd) ** 2)
+    reason = _not_the_drag_law(model, p, airspeed0, rms, cfg)
+    if reason:
+        return unobserved(sonde, reason, cfg)
+    ln_sigma = _ln_ratio_sigma(lin, model, fx, cfg)
     if ln_sigma > 0.5 * cfg.prior_ln_sigma:
         return unobserved(sonde, f"the transient tells the drag only to a factor "
                                  f"{math.exp(ln_sigma):.2f}", cfg)
@@ -323,6 +261,139 @@ def fit_transient(history: FilterHistory, smoothed: Sequence[WindEstimate],
                         cd_horizontal_sigma=cd * math.hypot(ln_sigma, drag_scale_ln_sigma),
                         observed=True, initial_airspeed_ms=airspeed0, points=len(recs),
                         residual_ms=rms)
+
+
+def _release_window(recs: list[Measurement], window_s: float) -> list[Measurement]:
+    """The records (each with a GPS velocity, in time order) fitted: the first ``window_s``
+    (s) of them, from the strongest deceleration within the first half of that on - the
+    canopy is open from there (a dropsonde's opens seconds after the exit, which it flies
+    ballistically). Never empty when ``recs`` is not."""
+    recs = [m for m in recs if m.t_s <= recs[0].t_s + window_s]
+    if len(recs) >= 2:
+        dv = [math.hypot(b.vel_e_ms - a.vel_e_ms, b.vel_n_ms - a.vel_n_ms)  # type: ignore[operator]
+              / max(b.t_s - a.t_s, 1e-3) for a, b in zip(recs[:-1], recs[1:], strict=True)]
+        half = [i for i, m in enumerate(recs[:-1]) if m.t_s <= recs[0].t_s + 0.5 * window_s]
+        recs = recs[max(half, key=lambda i: dv[i]):]
+    return recs
+
+
+@dataclass(frozen=True)
+class _Fixes:
+    """The fitted GPS velocities, one entry a fix in time order: ``idx`` the index of the
+    model's grid point nearest each fix (clipped to the grid), ``vel_e``, ``vel_n`` the
+    measured east and north velocity (m/s) and ``sigma`` their 1-sigma (m/s)."""
+
+    idx: np.ndarray
+    vel_e: np.ndarray
+    vel_n: np.ndarray
+    sigma: np.ndarray
+
+    @classmethod
+    def on_grid(cls, recs: list[Measurement], tm: np.ndarray, model: _Transient,
+                default_sigma_ms: float) -> _Fixes:
+        """The records' velocities at the times ``tm`` (s) on ``model``'s grid; a record
+        without its own velocity sigma takes ``default_sigma_ms`` (the filter's)."""
+        return cls(idx=np.minimum(np.round((tm - model.t0) / model.h).astype(int),
+                                  len(model.grid) - 1),
+                   vel_e=np.array([m.vel_e_ms for m in recs]),
+                   vel_n=np.array([m.vel_n_ms for m in recs]),
+                   sigma=np.array([m.sigma_vel_ms or default_sigma_ms for m in recs]))
+
+    def subset(self, keep: np.ndarray) -> _Fixes:
+        """The fixes ``keep`` (indices into these) only."""
+        return _Fixes(idx=self.idx[keep], vel_e=self.vel_e[keep], vel_n=self.vel_n[keep],
+                      sigma=self.sigma[keep])
+
+
+def _residuals(p: np.ndarray, m: _Transient, curved: bool, fx: _Fixes,
+               prior_ln_sigma: float) -> np.ndarray:
+    """The normalised residuals of the parameters ``p`` (:meth:`_Transient.velocities`):
+    east then north velocity minus the fixes' over their sigma, then the prior's term
+    ``ln r / prior_ln_sigma`` (dimensionless, ``2 len(fx.idx) + 1`` of them)."""
+    oe, on = m.velocities(p, curved)
+    return np.concatenate([(oe[fx.idx] - fx.vel_e) / fx.sigma, (on[fx.idx] - fx.vel_n) / fx.sigma,
+                           [p[-1] / prior_ln_sigma]])
+
+
+def _least_squares(p0: list[float], m: _Transient, curved: bool, fx: _Fixes,
+                   cfg: DragFitConfig) -> OptimizeResult:
+    """The soft-L1 fit of :func:`_residuals` from ``p0`` (its ``ln r`` first clipped into
+    ``cfg.ratio_bounds``; ``ln r`` bounded there, the wind and the initial velocity free)."""
+    from scipy.optimize import least_squares
+
+    lo, hi = math.log(cfg.ratio_bounds[0]), math.log(cfg.ratio_bounds[1])
+    p0[-1] = min(max(p0[-1], lo), hi)
+    return least_squares(_residuals, p0, args=(m, curved, fx, cfg.prior_ln_sigma),
+                         x_scale=m.scales(curved), loss="soft_l1", f_scale=3.0,
+                         bounds=([-np.inf] * (len(p0) - 1) + [lo],
+                                 [np.inf] * (len(p0) - 1) + [hi]))
+
+
+def _fit_wind(model: _Transient, fx: _Fixes,
+              cfg: DragFitConfig) -> tuple[_Transient, OptimizeResult]:
+    """The fit with the wind straight in depth, or bending at the knots (every
+    ``cfg.knot_spacing_m`` from ``cfg.first_knot_m`` down, m) if its residuals pay for
+    that (the Bayesian information criterion): the model taken and its fit."""
+    knots = (np.arange(cfg.first_knot_m, model.depth_m[-1], cfg.knot_spacing_m).tolist()
+             if cfg.knot_spacing_m > 0 else [])
+    straight = _least_squares([fx.vel_e[-1], fx.vel_n[-1], 0.0, 0.0, fx.vel_e[0], fx.vel_n[0],
+                               0.0], model, False, fx, cfg)
+    bent_model = model.bent(knots)
+    extra = bent_model.n_params(False) - len(straight.x)
+    if extra:
+        bent = _least_squares(list(straight.x[:4]) + [0.0] * extra + list(straight.x[4:]),
+                              bent_model, False, fx, cfg)
+        if _bic(bent.fun[:-1], len(bent.x)) < _bic(straight.fun[:-1], len(straight.x)):
+            return bent_model, bent
+    return model, straight
+
+
+def _not_the_drag_law(model: _Transient, p: np.ndarray, airspeed0: float, rms: float,
+                      cfg: DragFitConfig) -> str:
+    """Why the fit ``p`` is no drag transient (the reason :func:`fit_transient` gives), or
+    "" when it is one: the fitted airspeed at the first fix ``airspeed0`` (m/s) below
+    ``cfg.min_transient_ms``, the RMS velocity residual ``rms`` (m/s) above
+    ``cfg.max_residual_ms``, ``ln r`` at a bound, or the descent rate not following."""
+    if airspeed0 < cfg.min_transient_ms:
+        return f"no release transient (airspeed {airspeed0:.1f} m/s at the first fix)"
+    if rms > cfg.max_residual_ms:
+        return (f"the transient does not follow the drag law (residual {rms:.2f} m/s: canopy "
+                "deployment, receiver)")
+    lo, hi = math.log(cfg.ratio_bounds[0]), math.log(cfg.ratio_bounds[1])
+    if not lo + _BOUND_MARGIN < p[-1] < hi - _BOUND_MARGIN:
+        return "the drag fit ran to its bound"
+    vmis = model.vertical_mismatch(p)
+    if vmis > cfg.max_vertical_mismatch_ms:
+        return f"the descent rate does not follow the fitted transient (RMS {vmis:.1f} m/s)"
+    return ""
+
+
+def _ln_ratio_sigma(lin: OptimizeResult, model: _Transient, fx: _Fixes,
+                    cfg: DragFitConfig) -> float:
+    """The 1-sigma of the fitted ``ln r`` (module docstring): the fit's own (its covariance,
+    scaled by the reduced chi-square when above 1; the prior's width if singular) combined
+    with the change of ``ln r`` when the wind is let curve, when the fit starts one fix
+    later, and between every other fix and the rest."""
+    p = lin.x
+    # the shape's own uncertainty: ln r with the wind let curve as well
+    alt = _least_squares(list(p[:4]) + [0.0, 0.0] + list(p[4:]), model, True, fx, cfg).x
+    n = len(fx.idx)
+    res = lin.fun[:2 * n]
+    dof = max(len(res) - len(p), 1)
+    chi2 = float(res @ res) / dof
+    try:
+        cov = np.linalg.inv(lin.jac.T @ lin.jac)
+        formal = math.sqrt(max(cov[-1, -1], 0.0) * max(chi2, 1.0))
+    except np.linalg.LinAlgError:
+        formal = cfg.prior_ln_sigma
+    # the start: a law that holds from the strongest deceleration on gives the same drag
+    # from the next fix on; a canopy still opening does not
+    later = _refit(p, fx.subset(np.arange(1, n)), model, cfg)
+    # ... and every other fix gives it again (a sampling the law does not care about)
+    even = _refit(p, fx.subset(np.arange(0, n, 2)), model, cfg)
+    odd = _refit(p, fx.subset(np.arange(1, n, 2)), model, cfg)
+    return math.sqrt(formal ** 2 + (alt[-1] - p[-1]) ** 2 + (later - p[-1]) ** 2
+                     + 0.25 * (even - odd) ** 2)
 
 
 def _bic(residuals: np.ndarray, k: int) -> float:
@@ -340,23 +411,10 @@ _KNOT_MARGIN_M = 20.0
 _BOUND_MARGIN = 0.1
 
 
-def _refit(p: np.ndarray, keep: np.ndarray, idx: np.ndarray, vme: np.ndarray,
-           vmn: np.ndarray, sig: np.ndarray, model: _Transient, cfg: DragFitConfig) -> float:
-    """``ln r`` fitted again (linear wind, from ``p``) on the fixes ``keep`` only."""
-    from scipy.optimize import least_squares
-
-    sub_idx, sub_e, sub_n, sub_s = idx[keep], vme[keep], vmn[keep], sig[keep]
-
-    def res(q: np.ndarray) -> np.ndarray:
-        oe, on = model.velocities(q, False)
-        return np.concatenate([(oe[sub_idx] - sub_e) / sub_s, (on[sub_idx] - sub_n) / sub_s,
-                               [q[-1] / cfg.prior_ln_sigma]])
-
-    lo, hi = math.log(cfg.ratio_bounds[0]), math.log(cfg.ratio_bounds[1])
-    sol = least_squares(res, list(p), x_scale=model.scales(False), loss="soft_l1",
-                        f_scale=3.0, bounds=([-np.inf] * (len(p) - 1) + [lo],
-                                             [np.inf] * (len(p) - 1) + [hi]))
-    return float(sol.x[-1])
+def _refit(p: np.ndarray, fx: _Fixes, model: _Transient, cfg: DragFitConfig) -> float:
+    """``ln r`` fitted again (linear wind, from ``p``, whose ``ln r`` lies within the
+    bounds) on the fixes ``fx`` only."""
+    return float(_least_squares(list(p), model, False, fx, cfg).x[-1])
 
 
 __all__ = ["PRIOR_LN_SIGMA", "DragEstimate", "DragFitConfig", "fit_transient", "unobserved"]
