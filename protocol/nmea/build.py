@@ -160,96 +160,159 @@ def merge_epoch(f: Fields, pos: list[PositionSentence], vtg: list[str] | None,
                 gsa: list[str] | None, tod: float | None, utc: float | None,
                 types: tuple[str, ...], source: str,
                 rx_time_s: float | None, was_3d: bool = False) -> Epoch:
-    """:func:`build_epoch` with positional arguments (the decoder's hot path)."""
-    many = f.many
-    lat = lon = alt = geoid = quality = None
-    rmc_vel: list[str] | None = None
-    counts: dict[str, tuple[Any, Any]] = {}   # talker -> (sats, hdop) of its GGA/GNS
-    fixes: list[tuple[float, float, Any, Any]] = []  # valid (lat, lon, alt, geoid), in order
-    for kind, talker, data in pos:
-        if kind == "GGA":
-            q = f.get(data, _GGA_QUALITY)
-            if q:  # not None, not 0 (invalid)
-                la, lo, al, sats, hdop, ge = _gga_fix(f, data)
-            else:
-                la = lo = al = ge = None
-                sats, hdop = many(data, _GGA_NOFIX)
-        elif kind == "GNS":
-            q = _gns_quality(f, data)
-            if q:
-                la, lo, al, sats, hdop, ge = many(data, _GNS_FIX)
-            else:
-                la = lo = al = ge = None
-                sats, hdop = many(data, _GNS_NOFIX)
-        elif kind == "RMC":
-            if (len(data) > _RMC_STATUS and data[_RMC_STATUS] == "A"
-                    and (len(data) <= _RMC_MODE or data[_RMC_MODE] != "N")):
-                la, lo = many(data, _RMC_POS)
-                if la is not None and lo is not None:
-                    fixes.append((la, lo, None, None))
-                    rmc_vel = data
-            continue
-        else:  # GLL
-            if (len(data) > _GLL_STATUS and data[_GLL_STATUS] == "A"
-                    and (len(data) <= _GLL_MODE or data[_GLL_MODE] != "N")):
-                la, lo = many(data, _GLL_POS)
-                if la is not None and lo is not None:
-                    fixes.append((la, lo, None, None))
-            continue
-        counts[talker] = (sats, hdop)
-        if q is not None and (quality is None or q):
-            quality = q
-        if la is not None and lo is not None:
-            fixes.append((la, lo, al, ge))
+    """:func:`build_epoch` with positional arguments (the decoder's hot path); ``was_3d``
+    whether the receiver's last fix was 3-D (the mode of a fix without an altitude when
+    the epoch has no GSA fix type). The module's merge rules, in their order: the position
+    sentences, the position (and altitude) they agree on, speed and course, the fix mode,
+    satellites and HDOP, then the GSA's DOPs. Fields decode in that order (``f.errors``)."""
+    fixes, counts, quality, rmc_vel = _position_sentences(f, pos)
+    lat = lon = alt = geoid = speed = course = None
+    mode = FIX_MODE_NONE
     if fixes:
-        if len(fixes) > 1 and not _one_solution(fixes):
-            fixes = _majority(fixes)
-            f.split += 1
-        lat, lon = fixes[-1][0], fixes[-1][1]
-        for fx in reversed(fixes):
-            if fx[2] is not None:
-                alt, geoid = fx[2], fx[3]
-                break
-    speed = course = None
-    if lat is not None:
-        if rmc_vel is not None:
-            kn, course = many(rmc_vel, _RMC_VEL)
-            if kn is not None:
-                speed = kn * KT_MS
-        if (speed is None or course is None) and vtg is not None and (
-                len(vtg) <= _VTG_MODE or vtg[_VTG_MODE] != "N"):
-            kn, kmh, vtg_course = many(vtg, _VTG_VEL)
-            if speed is None:
-                speed = kn * KT_MS if kn is not None else (
-                    kmh * KMH_MS if kmh is not None else None)
-            if course is None:
-                course = vtg_course
-        if alt is not None:
-            mode = FIX_MODE_3D
-        else:  # no altitude printed this epoch: the receiver's own mode, else its last one
-            ft = f.get(gsa, _GSA_FIX_TYPE) if gsa is not None else None
-            mode = FIX_MODE_3D if ft == 3 or (ft is None and was_3d) else FIX_MODE_2D
-    else:
-        mode = FIX_MODE_NONE
-        alt = geoid = None
-    sats = hdop = None
-    if counts:
-        if len(counts) == 1:
-            sats, hdop = next(iter(counts.values()))
-        elif "GN" in counts:  # the combined solution's count
-            sats, hdop = counts["GN"]
-        else:  # one sentence per constellation (SiRFstarV: GPGGA + GLGGA): their sum
-            used = [c[0] for c in counts.values() if c[0] is not None]
-            sats = sum(used) if used else None
-            hdop = next((c[1] for c in reversed(counts.values()) if c[1] is not None), None)
+        lat, lon, alt, geoid = _merged_fix(f, fixes)
+        speed, course = _velocity(f, rmc_vel, vtg)
+        mode = _fix_mode(f, alt, gsa, was_3d)
+    sats, hdop = _sats_hdop(counts)
     pdop = vdop = None
     if gsa is not None:
-        pdop, gsa_hdop, vdop = many(gsa, _GSA_DOP)
+        pdop, gsa_hdop, vdop = f.many(gsa, _GSA_DOP)
         if hdop is None:
             hdop = gsa_hdop
     # Positional, in Epoch's field order (faster than keywords; tests pin the order).
     return Epoch(utc, tod, mode, quality, lat, lon, alt, geoid, speed, course, None, sats,
                  hdop, vdop, pdop, None, None, None, source, rx_time_s, types)
+
+
+#: One valid position of an epoch: (lat deg, lon deg, alt m MSL or None, geoid m or None).
+_Fix = tuple[float, float, Any, Any]
+
+
+def _position_sentences(f: Fields, pos: list[PositionSentence]
+                        ) -> tuple[list[_Fix], dict[str, tuple[Any, Any]], int | None,
+                                   list[str] | None]:
+    """The epoch's position sentences, in the order received: their valid positions (an
+    altitude and geoid separation from GGA/GNS only), each talker's (sats, hdop) of its last
+    GGA/GNS (also without a fix), the GGA quality (the last one given, a void 0 never
+    overriding a valid one; None if none given) and the fields of the last valid RMC with
+    a position (its speed and course), None without one. A kind other than GGA, GNS or RMC
+    is read as a GLL."""
+    quality = None
+    rmc_vel: list[str] | None = None
+    counts: dict[str, tuple[Any, Any]] = {}   # talker -> (sats, hdop) of its GGA/GNS
+    fixes: list[_Fix] = []                    # valid (lat, lon, alt, geoid), in order
+    for kind, talker, data in pos:
+        if kind == "GGA" or kind == "GNS":
+            q, (la, lo, al, sats, hdop, ge) = _solution_fields(f, kind, data)
+            counts[talker] = (sats, hdop)
+            if q is not None and (quality is None or q):
+                quality = q
+            if la is not None and lo is not None:
+                fixes.append((la, lo, al, ge))
+        elif kind == "RMC":
+            fix = _status_position(f, data, _RMC_STATUS, _RMC_MODE, _RMC_POS)
+            if fix is not None:
+                fixes.append(fix)
+                rmc_vel = data
+        else:  # GLL
+            fix = _status_position(f, data, _GLL_STATUS, _GLL_MODE, _GLL_POS)
+            if fix is not None:
+                fixes.append(fix)
+    return fixes, counts, quality, rmc_vel
+
+
+def _solution_fields(f: Fields, kind: str, data: list[str]) -> tuple[int | None, list[Any]]:
+    """A GGA's or GNS's (``kind``) quality (None when absent, 0 when void) and its
+    [lat deg, lon deg, alt m MSL, sats, hdop, geoid m]: the position fields (lat, lon, alt,
+    geoid) None when the quality is absent or void, whatever they print."""
+    if kind == "GGA":
+        q = f.get(data, _GGA_QUALITY)
+        if q:  # not None, not 0 (invalid)
+            return q, _gga_fix(f, data)
+        nofix = _GGA_NOFIX
+    else:
+        q = _gns_quality(f, data)
+        if q:
+            return q, f.many(data, _GNS_FIX)
+        nofix = _GNS_NOFIX
+    sats, hdop = f.many(data, nofix)
+    return q, [None, None, None, sats, hdop, None]
+
+
+def _status_position(f: Fields, data: list[str], status_i: int, mode_i: int,
+                     specs: tuple[tuple[int, Any], ...]) -> _Fix | None:
+    """An RMC's or GLL's position (lat, lon deg at ``specs``; no altitude): None unless its
+    status (wire index ``status_i``) is ``A`` and its mode indicator (``mode_i``), when
+    printed, is not ``N``, or when the latitude or longitude is null or malformed."""
+    if (len(data) > status_i and data[status_i] == "A"
+            and (len(data) <= mode_i or data[mode_i] != "N")):
+        la, lo = f.many(data, specs)
+        if la is not None and lo is not None:
+            return (la, lo, None, None)
+    return None
+
+
+def _merged_fix(f: Fields, fixes: list[_Fix]) -> _Fix:
+    """The epoch's (lat, lon, alt, geoid) from its valid positions (at least one, in order):
+    the last one's position - of the solution most of them print when they print two
+    (counted in ``f.split``) - and the altitude and geoid separation of the last of those
+    with an altitude (None, None without one)."""
+    if len(fixes) > 1 and not _one_solution(fixes):
+        fixes = _majority(fixes)
+        f.split += 1
+    alt = geoid = None
+    for fx in reversed(fixes):
+        if fx[2] is not None:
+            alt, geoid = fx[2], fx[3]
+            break
+    return fixes[-1][0], fixes[-1][1], alt, geoid
+
+
+def _velocity(f: Fields, rmc_vel: list[str] | None, vtg: list[str] | None
+              ) -> tuple[float | None, float | None]:
+    """Speed (m/s) and course (deg true) of an epoch with a position: the valid RMC's
+    (``rmc_vel``), what it leaves null from the VTG unless its mode indicator is ``N``
+    (knots, else km/h); None where neither prints one."""
+    speed = course = None
+    if rmc_vel is not None:
+        kn, course = f.many(rmc_vel, _RMC_VEL)
+        if kn is not None:
+            speed = kn * KT_MS
+    if (speed is None or course is None) and vtg is not None and (
+            len(vtg) <= _VTG_MODE or vtg[_VTG_MODE] != "N"):
+        kn, kmh, vtg_course = f.many(vtg, _VTG_VEL)
+        if speed is None:
+            speed = kn * KT_MS if kn is not None else (
+                kmh * KMH_MS if kmh is not None else None)
+        if course is None:
+            course = vtg_course
+    return speed, course
+
+
+def _fix_mode(f: Fields, alt: float | None, gsa: list[str] | None, was_3d: bool) -> int:
+    """The mode of an epoch with a position: 3-D with an altitude (``alt``, m MSL); without
+    one, the receiver's own GSA fix type (3: 3-D, else 2-D), else 3-D if ``was_3d``."""
+    if alt is not None:
+        return FIX_MODE_3D
+    # no altitude printed this epoch: the receiver's own mode, else its last one
+    ft = f.get(gsa, _GSA_FIX_TYPE) if gsa is not None else None
+    return FIX_MODE_3D if ft == 3 or (ft is None and was_3d) else FIX_MODE_2D
+
+
+def _sats_hdop(counts: dict[str, tuple[Any, Any]]) -> tuple[Any, Any]:
+    """(satellites used, HDOP) from each talker's GGA/GNS (``counts``, in the order first
+    seen): the one talker's, else the combined ``GN`` talker's, else the sum of the
+    constellations' counts and the last HDOP printed; (None, None) without a GGA/GNS."""
+    if not counts:
+        return None, None
+    if len(counts) == 1:
+        return next(iter(counts.values()))
+    if "GN" in counts:  # the combined solution's count
+        return counts["GN"]
+    # one sentence per constellation (SiRFstarV: GPGGA + GLGGA): their sum
+    used = [c[0] for c in counts.values() if c[0] is not None]
+    sats = sum(used) if used else None
+    hdop = next((c[1] for c in reversed(counts.values()) if c[1] is not None), None)
+    return sats, hdop
 
 
 def _one_solution(fixes: list[tuple[float, float, Any, Any]]) -> bool:
