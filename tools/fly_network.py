@@ -223,103 +223,167 @@ def _hub_cmd(fl: Flight, net: Network) -> list[str]:
 
 
 def fly_network(fl: Flight, n: int) -> tuple[Child, list[Child], Child, Network]:
-    """Broker, hub, N stations and the sonde (module docstring); Ctrl-C stops them all."""
-    from protocol.ports import free_port
-    from tools.broker import Broker
+    """Broker, hub, N stations and the sonde (module docstring); Ctrl-C stops them all.
 
-    d = fl.flight_dir
-    net = Network(n)
-    broker = Broker(d / "broker").start()
-    net.url = f"{broker.url}/chutewind"
-    net.ports = tuple(free_port(kind=socket.SOCK_DGRAM) for _ in range(n))
-    lines: queue.Queue = queue.Queue()
-    fl.started = time.monotonic()
-    hub = Child("hub", _hub_cmd(fl, net), d / "hub.log")
-    stations = [Child(f"station-{i + 1}", _station_cmd(fl, net, i), d / f"station-{i + 1}.log")
-                for i in range(n)]
-    sonde = Child("sonde", [], d / "sonde.log")
-    fanout = FanOut(list(net.ports))
-    started = False
-    waiting = {c.name for c in stations} | {"hub"}
+    The broker starts first; then the hub, the stations and the sonde, which waits; once
+    every station and the hub listen and the sonde is ready the fan-out starts and the sonde
+    flies. Its end closes the stations' stdin, theirs the hub's. A first Ctrl-C stops every
+    process (the run then ends as they do), a second one is raised. Whatever happens, the
+    processes are stopped and waited for, the fan-out and then the broker stopped, and
+    ``fl.wall_s`` set (s since ``fl.started``)."""
+    run = _NetworkRun(fl, n)
     try:
-        hub.start(lines, stdin_pipe=True)
-        for c in stations:
-            c.start(lines, stdin_pipe=True)
-        sonde.cmd = _sonde_cmd(fl, f"udpout:127.0.0.1:{fanout.port}") + ["--start-on-stdin"]
-        sonde.start(lines, stdin_pipe=True)
-        sonde_ready = False
-        sonde_end_t: float | None = None
-        stations_end_t: float | None = None
-        overdue: list[str] = []                  # the stations stopped after the grace
-        busy_t = 0.0                             # when a station last printed a line
-        closed: set[str] = set()
+        run.start_children()
         interrupts = 0
         while True:
             try:
-                who, line = next_line(lines, closed)
-                if line is not None:
-                    if who.startswith("station-"):
-                        busy_t = time.monotonic()        # a station that talks is working
-                        if LISTEN_RE.search(line):
-                            waiting.discard(who)
-                    elif who == "hub" and "listening on" in line:
-                        waiting.discard("hub")
-                    elif who == "sonde" and "ready" in line:
-                        sonde_ready = True
-                    if who == "station-1":
-                        _progress(fl, "ground", line)
-                    elif who == "sonde":
-                        _progress(fl, who, line)
-                if sonde_ready and not waiting and not started:
-                    truth = _read_json(d / "truth.json") or {}
-                    net.outage = _outage(truth, fl)
-                    fanout.start(station_impairments(n, fl.seed or 0, net.outage), fl.speed,
-                                 _power_on_utc_s(truth, fl))
-                    sonde.send_line()
-                    started = True
-                children = [sonde, hub, *stations]
-                if any(c.proc is not None and c.poll() not in (None, 0, 3) for c in children):
-                    _say(fl, "a process failed: stopping the others")
-                    break
-                if sonde.poll() is not None and sonde_end_t is None:
-                    sonde_end_t = time.monotonic()
-                    for c in stations:
-                        c.close_stdin()
-                if sonde_end_t is not None and stations_end_t is None \
-                        and all(c.poll() is not None for c in stations):
-                    stations_end_t = time.monotonic()
-                    hub.close_stdin()
-                now = time.monotonic()
-                if sonde_end_t is not None and stations_end_t is None and not overdue \
-                        and now - max(sonde_end_t, busy_t) > GROUND_GRACE_S:
-                    overdue = [c.name for c in stations if c.poll() is None]
-                    fl.notes.append(f"{', '.join(overdue)} saw no end: stopped "
-                                    f"{GROUND_GRACE_S:g} s after the data and their last "
-                                    "line ended")
-                    for c in stations:
-                        c.stop()
-                if stations_end_t is not None and hub.running \
-                        and now - stations_end_t > HUB_GRACE_S:
-                    fl.notes.append(f"the hub did not finish within {HUB_GRACE_S:g} s")
-                    hub.stop()
-                if all(c.poll() is not None for c in children) \
-                        and {c.name for c in children} <= closed:
+                if run.step():
                     break
             except KeyboardInterrupt:
                 interrupts += 1
                 fl.interrupted = True
                 if interrupts > 1:
                     raise
-                _say(fl, "interrupted: stopping the sonde, the stations and the hub")
-                for c in (sonde, *stations, hub):
-                    c.stop()
+                run.stop_all()
     finally:
-        for c in (sonde, *stations):
+        run.shut_down()
+    return run.sonde, run.stations, run.hub, run.net
+
+
+class _NetworkRun:
+    """One network run (:func:`fly_network`): its broker (started on construction, with
+    ``fl.started`` then set), its processes (:class:`Child`: the hub, ``n`` stations, the
+    sonde) and the radio fan-out, and what the run has seen so far - who has yet to say it
+    listens, whether the sonde is ready and has been released, when (monotonic s) the sonde
+    and then every station ended and a station last printed a line, and which processes'
+    output has closed (:func:`next_line`)."""
+
+    def __init__(self, fl: Flight, n: int) -> None:
+        from protocol.ports import free_port
+        from tools.broker import Broker
+
+        self.fl, self.n = fl, n
+        self.dir = d = fl.flight_dir
+        self.net = Network(n)
+        self.broker = Broker(d / "broker").start()
+        self.net.url = f"{self.broker.url}/chutewind"
+        self.net.ports = tuple(free_port(kind=socket.SOCK_DGRAM) for _ in range(n))
+        self.lines: queue.Queue = queue.Queue()
+        fl.started = time.monotonic()
+        self.hub = Child("hub", _hub_cmd(fl, self.net), d / "hub.log")
+        self.stations = [Child(f"station-{i + 1}", _station_cmd(fl, self.net, i),
+                               d / f"station-{i + 1}.log") for i in range(n)]
+        self.sonde = Child("sonde", [], d / "sonde.log")
+        self.fanout = FanOut(list(self.net.ports))
+        self.released = False
+        self.waiting = {c.name for c in self.stations} | {"hub"}
+        self.sonde_ready = False
+        self.sonde_end_t: float | None = None
+        self.stations_end_t: float | None = None
+        self.overdue: list[str] = []             # the stations stopped after the grace
+        self.busy_t = 0.0                        # when a station last printed a line
+        self.closed: set[str] = set()
+
+    def start_children(self) -> None:
+        """Start the hub, the stations, then the sonde (sending to the fan-out's port; it
+        flies once told on its stdin, :meth:`_release`), all reading stdin from a pipe."""
+        self.hub.start(self.lines, stdin_pipe=True)
+        for c in self.stations:
+            c.start(self.lines, stdin_pipe=True)
+        self.sonde.cmd = _sonde_cmd(self.fl, f"udpout:127.0.0.1:{self.fanout.port}") + [
+            "--start-on-stdin"]
+        self.sonde.start(self.lines, stdin_pipe=True)
+
+    def step(self) -> bool:
+        """One turn of the run: the next line of a process's output (or a short wait), the
+        sonde released once everyone is ready, the ends followed (:meth:`_follow_ends`).
+        True when the run is over: a process failed (exit other than 0 or 3; the others are
+        left to :meth:`shut_down`), or every process ended and its output was read."""
+        who, line = next_line(self.lines, self.closed)
+        if line is not None:
+            self._heard(who, line)
+        if self.sonde_ready and not self.waiting and not self.released:
+            self._release()
+        children = [self.sonde, self.hub, *self.stations]
+        if any(c.proc is not None and c.poll() not in (None, 0, 3) for c in children):
+            _say(self.fl, "a process failed: stopping the others")
+            return True
+        self._follow_ends()
+        return all(c.poll() is not None for c in children) \
+            and {c.name for c in children} <= self.closed
+
+    def _heard(self, who: str, line: str) -> None:
+        """A line ``who`` printed: a station busy (and listening, once it says so), the hub
+        listening, the sonde ready; station 1's and the sonde's lines shown as progress."""
+        if who.startswith("station-"):
+            self.busy_t = time.monotonic()       # a station that talks is working
+            if LISTEN_RE.search(line):
+                self.waiting.discard(who)
+        elif who == "hub" and "listening on" in line:
+            self.waiting.discard("hub")
+        elif who == "sonde" and "ready" in line:
+            self.sonde_ready = True
+        if who == "station-1":
+            _progress(self.fl, "ground", line)
+        elif who == "sonde":
+            _progress(self.fl, who, line)
+
+    def _release(self) -> None:
+        """Start the fan-out (the stations' impairments, station 2's outage from the
+        emulator's truth, on the sonde's clock) and tell the sonde to fly."""
+        truth = _read_json(self.dir / "truth.json") or {}
+        self.net.outage = _outage(truth, self.fl)
+        self.fanout.start(station_impairments(self.n, self.fl.seed or 0, self.net.outage),
+                          self.fl.speed, _power_on_utc_s(truth, self.fl))
+        self.sonde.send_line()
+        self.released = True
+
+    def _follow_ends(self) -> None:
+        """The sonde's end closes the stations' stdin, the last station's end the hub's.
+        Stations still running :data:`GROUND_GRACE_S` (wall s) after the sonde ended and
+        their last line are stopped, and a hub running :data:`HUB_GRACE_S` after the
+        stations ended, each with a note in ``fl.notes``."""
+        sonde, stations, hub = self.sonde, self.stations, self.hub
+        if sonde.poll() is not None and self.sonde_end_t is None:
+            self.sonde_end_t = time.monotonic()
+            for c in stations:
+                c.close_stdin()
+        if self.sonde_end_t is not None and self.stations_end_t is None \
+                and all(c.poll() is not None for c in stations):
+            self.stations_end_t = time.monotonic()
+            hub.close_stdin()
+        now = time.monotonic()
+        if self.sonde_end_t is not None and self.stations_end_t is None and not self.overdue \
+                and now - max(self.sonde_end_t, self.busy_t) > GROUND_GRACE_S:
+            self.overdue = [c.name for c in stations if c.poll() is None]
+            self.fl.notes.append(f"{', '.join(self.overdue)} saw no end: stopped "
+                                 f"{GROUND_GRACE_S:g} s after the data and their last "
+                                 "line ended")
+            for c in stations:
+                c.stop()
+        if self.stations_end_t is not None and hub.running \
+                and now - self.stations_end_t > HUB_GRACE_S:
+            self.fl.notes.append(f"the hub did not finish within {HUB_GRACE_S:g} s")
+            hub.stop()
+
+    def stop_all(self) -> None:
+        """A first Ctrl-C: say so, stop the sonde, the stations and the hub."""
+        _say(self.fl, "interrupted: stopping the sonde, the stations and the hub")
+        for c in (self.sonde, *self.stations, self.hub):
+            c.stop()
+
+    def shut_down(self) -> None:
+        """The run's end, whatever ended it: the sonde and the stations stopped and waited
+        for (:data:`STOP_TIMEOUT_S` each), the fan-out stopped (its counters kept in
+        ``net.link_counters``), the hub given :data:`HUB_GRACE_S` to finish unless
+        interrupted, then stopped and waited for, the broker stopped, ``fl.wall_s`` set."""
+        fl, hub = self.fl, self.hub
+        for c in (self.sonde, *self.stations):
             if c.running:
                 c.stop()
-        for c in (sonde, *stations):
+        for c in (self.sonde, *self.stations):
             c.wait(STOP_TIMEOUT_S)
-        net.link_counters = tuple(fanout.stop())
+        self.net.link_counters = tuple(self.fanout.stop())
         hub.close_stdin()
         if hub.running and not fl.interrupted:
             with contextlib.suppress(subprocess.TimeoutExpired):
@@ -327,9 +391,8 @@ def fly_network(fl: Flight, n: int) -> tuple[Child, list[Child], Child, Network]
         if hub.running:
             hub.stop()
         hub.wait(STOP_TIMEOUT_S)
-        broker.stop()
+        self.broker.stop()
         fl.wall_s = time.monotonic() - fl.started
-    return sonde, stations, hub, net
 
 
 def _outage(truth: dict[str, Any], fl: Flight) -> tuple[float, float] | None:
