@@ -534,11 +534,12 @@ def status_message(station: Station, sonde: str,
 
 
 def prediction_message(p: Any) -> PredictionMessage | None:
-    """An ``ImpactPrediction`` as a message (None for None)."""
+    """An ``ImpactPrediction`` as a message (None for None); its ``ImpactKind`` as the plain
+    text the wire carries."""
     if p is None:
         return None
     return PredictionMessage(
-        kind=p.kind, time_utc_s=p.time_utc_s, from_alt_msl_m=p.from_alt_msl_m,
+        kind=str(p.kind), time_utc_s=p.time_utc_s, from_alt_msl_m=p.from_alt_msl_m,
         lat_deg=p.lat_deg, lon_deg=p.lon_deg, time_to_impact_s=max(0.0, p.time_to_impact_s),
         cep50_m=p.cep50_m, cep90_m=p.cep90_m, sigma_major_m=p.sigma_major_m,
         sigma_minor_m=p.sigma_minor_m, orientation_deg=p.orientation_deg)

@@ -51,6 +51,7 @@ from ground.net.codec import (
     encode,
     hub_presence_topic,
     hub_topic,
+    kind_of,
 )
 from ground.net.hub import HubCore, SondeCore
 from ground.net.predict_worker import PredictionWorker, RemotePredictor
@@ -214,6 +215,11 @@ class HubNode:
         self._client.on_message = self._on_message
         self._loop = ClientLoop(self._client, spec, HUB_CLIENT)
         self.counters: dict[str, int] = {"connects": 0, "disconnects": 0, "refused": 0}
+        #: the merged products handed to paho, per kind; those the encoder refused (a
+        #: message breaking its kind's rules: a bug of ours, logged) and the last reason
+        self.published: dict[str, int] = {}
+        self.unpublishable = 0
+        self.last_publish_error = ""
 
     # --- callbacks (inside the loop) ------------------------------------------------------------
     def _on_connect(self, client: mqtt.Client, userdata: Any, flags: Any, reason_code: Any,
@@ -508,8 +514,12 @@ class HubNode:
         try:
             data = encode(msg)
         except GroundError as exc:
+            self.unpublishable += 1
+            self.last_publish_error = str(exc)
             log.warning("hub %s: %s not published: %s", self.name, topic, exc)
             return
+        kind = kind_of(msg).value
+        self.published[kind] = self.published.get(kind, 0) + 1
         self._client.publish(topic, data, qos=qos, retain=True)
 
     def _write_files(self, o: _Owned) -> list[Path]:
@@ -571,6 +581,8 @@ class HubNode:
             "prediction_worker": (dict(self._worker.counters) if self._worker is not None
                                   else None),
             "messages": merged, "connection": dict(self.counters),
+            "published": dict(sorted(self.published.items())),
+            "unpublishable": self.unpublishable, "last_publish_error": self.last_publish_error,
             "sondes_heard": sorted(c.merges), "sondes_owned": sorted(c.cores),
             "takeovers": [{"sonde": s, "what": w} for s, w in c.takeovers],
             "moves": res.moves,

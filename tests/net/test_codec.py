@@ -34,6 +34,8 @@ from ground.net.codec import (
     split_fix,
     topic_name,
 )
+from ground.net.hub import prediction_message
+from ground.predict.sonde import ImpactKind, ImpactPrediction
 from protocol.epoch import Epoch
 from protocol.nmea import NmeaDecoder
 
@@ -217,3 +219,17 @@ def test_topics_and_names() -> None:
     assert set(PROFILE_COLUMNS) <= {"alt_msl_m", "wind_e_ms", "wind_n_ms", "sigma_ms",
                                      "samples"}
     assert "source" not in EPOCH_FIELDS and "rx_time_s" not in EPOCH_FIELDS
+
+
+@pytest.mark.parametrize("kind", list(ImpactKind))
+def test_a_prediction_as_the_predictors_make_it_goes_on_the_wire(kind: ImpactKind) -> None:
+    """The predictors' records carry an ``ImpactKind`` (a StrEnum); the wire carries its text
+    (docs/network.md: ``kind`` ``sonde``, ``landed``, ``payload``). Both the station and the
+    hub publish through ``prediction_message``: the encoder must take what it makes."""
+    p = ImpactPrediction(sonde="7", kind=kind, t_s=120.0, time_utc_s=1_750_000_120.0,
+                         from_alt_msl_m=1500.0, lat_deg=45.1, lon_deg=5.2, east_m=10.0,
+                         north_m=-20.0, time_to_impact_s=230.0, cep50_m=40.0, cep90_m=90.0,
+                         sigma_major_m=35.0, sigma_minor_m=20.0, orientation_deg=60.0)
+    back = decode(encode(prediction_message(p)), Kind.PREDICTION)
+    assert type(back.kind) is str and back.kind == kind.value
+    assert (back.lat_deg, back.cep90_m, back.time_to_impact_s) == (45.1, 90.0, 230.0)

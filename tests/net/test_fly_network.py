@@ -35,6 +35,17 @@ def test_two_stations_one_hub_no_gap_where_one_station_had_one(tmp_path) -> None
     assert merged["fixes"] >= max(s1["fixes"], s2["fixes"])
     assert merged["landed"] is not None and merged["wind"]["smoothed"]
     assert set(hub["merge"]["stations"]) == {"station-1", "station-2"}
+    # every product went on the wire: each station's messages and the hub's merged ones,
+    # predictions included (retained PREFIX/STATION/SONDE/prediction, PREFIX/hub/SONDE/...)
+    for name in ("station-1", "station-2"):
+        pub = json.loads((d / name / "run.json").read_text())["publish"]
+        assert pub["errors"] == 0 and pub["last_error"] == "", (name, pub)
+        # (published also counts the station's own online presences, which are not offered)
+        assert pub["refused"] == pub["dropped"] == pub["queued"] == pub["unacked"] == 0, pub
+        assert pub["published"] >= pub["offered"] - pub["superseded"], (name, pub)
+    hub_run = json.loads((d / "hub" / "hub.json").read_text())
+    assert hub_run["unpublishable"] == 0, hub_run["last_publish_error"]
+    assert all(hub_run["published"].get(k, 0) >= 1 for k in ("status", "profile", "prediction"))
     # the merged profile covers every bin either station's does
     bins = {n: profile_bins(p, 50.0) for n, p in (("merged", d / "hub" / "1" / "profile.csv"),
                          ("station-1", d / "station-1" / "profile.csv"),
