@@ -10,6 +10,7 @@ import argparse
 import contextlib
 import json
 import math
+import os
 import signal
 import sys
 import threading
@@ -269,17 +270,30 @@ def stop_on_signals(session: Any) -> Iterator[None]:
 
 def end_on_stdin_eof(session: Any) -> threading.Thread:
     """Tell ``session`` the data ended (:meth:`ground.session.Session.end_of_data`) once
-    standard input reaches its end, read on a daemon thread (what it reads is ignored)."""
+    standard input reaches its end, read on a daemon thread (what it reads is ignored).
+
+    It reads the file descriptor itself (``os.read``), not ``sys.stdin``: a daemon thread
+    blocked in a read of Python's buffered stdin holds its lock, and a process that ends
+    before its stdin does (Ctrl-C, SIGTERM) then aborts at shutdown ("Fatal Python error:
+    _enter_buffered_busy: could not acquire lock for <stdin>"), exit code 134."""
     def wait() -> None:
-        stream = sys.stdin.buffer if sys.stdin is not None else None
-        with contextlib.suppress(OSError, ValueError):
-            while stream is not None and stream.read(65536):
+        fd = _stdin_fd()
+        with contextlib.suppress(OSError):
+            while fd is not None and os.read(fd, 65536):
                 pass
         session.end_of_data()
 
     t = threading.Thread(target=wait, name="stdin-eof", daemon=True)
     t.start()
     return t
+
+
+def _stdin_fd() -> int | None:
+    """Standard input's file descriptor, or None without one (closed, or not a file)."""
+    try:
+        return sys.stdin.fileno() if sys.stdin is not None else None
+    except (OSError, ValueError):
+        return None
 
 
 def report_end(prog: str, session: Any, args: argparse.Namespace) -> None:

@@ -226,6 +226,32 @@ def test_the_end_of_stdin_ends_the_data(tmp_path: Path, part: float, stopped_by:
     print(f"stopped {took:.2f} s after stdin closed ({stopped_by})")
     assert took < 30.0                     # not the quiet period
 
+@pytest.mark.timeout(60)
+def test_ctrl_c_with_stdin_still_open_exits_cleanly(tmp_path: Path) -> None:
+    # --end-on-stdin-eof reads stdin on a daemon thread; a Ctrl-C while stdin is still open
+    # (chutewind fly's children, a hub in a terminal) must end the process with exit 0, not
+    # with CPython's abort at shutdown over the buffered stdin's lock (exit 134: "Fatal
+    # Python error: _enter_buffered_busy", which every such run gave before)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "tools.cli", "ground", "--source", "udpin:127.0.0.1:0",
+         "--flight-dir", str(tmp_path / "live"), "--ground-msl", "0", "--end-on-stdin-eof"],
+        cwd=REPO, env={**os.environ, "PYTHONUNBUFFERED": "1"}, stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        wait_line(proc, r"reading udpin")      # the last line before the session runs
+        time.sleep(1.0)                        # in its loop (a Ctrl-C before: exit 130)
+        proc.send_signal(signal.SIGINT)
+        rc = proc.wait(timeout=30)                       # stdin not closed
+        err = proc.stderr.read()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.stdin.close()
+    assert rc == 0 and "Fatal Python error" not in err, err
+    assert json.loads((tmp_path / "live" / "run.json").read_text())["stopped_by"] == \
+        "interrupted"
+
+
 @pytest.mark.timeout(120)
 def test_pty_live_run_stopped_by_ctrl_c(tmp_path: Path) -> None:
     # a sonde on a virtual serial port: NMEA written to the pty's far end; Ctrl-C (SIGINT)
