@@ -266,23 +266,27 @@ class _NetworkRun:
         self.dir = d = fl.flight_dir
         self.net = Network(n)
         self.broker = Broker(d / "broker").start()
-        self.net.url = f"{self.broker.url}/chutewind"
-        self.net.ports = tuple(free_port(kind=socket.SOCK_DGRAM) for _ in range(n))
-        self.lines: queue.Queue = queue.Queue()
-        fl.started = time.monotonic()
-        self.hub = Child("hub", _hub_cmd(fl, self.net), d / "hub.log")
-        self.stations = [Child(f"station-{i + 1}", _station_cmd(fl, self.net, i),
-                               d / f"station-{i + 1}.log") for i in range(n)]
-        self.sonde = Child("sonde", [], d / "sonde.log")
-        self.fanout = FanOut(list(self.net.ports))
-        self.released = False
-        self.waiting = {c.name for c in self.stations} | {"hub"}
-        self.sonde_ready = False
-        self.sonde_end_t: float | None = None
-        self.stations_end_t: float | None = None
-        self.overdue: list[str] = []             # the stations stopped after the grace
-        self.busy_t = 0.0                        # when a station last printed a line
-        self.closed: set[str] = set()
+        try:
+            self.net.url = f"{self.broker.url}/chutewind"
+            self.net.ports = tuple(free_port(kind=socket.SOCK_DGRAM) for _ in range(n))
+            self.lines: queue.Queue = queue.Queue()
+            fl.started = time.monotonic()
+            self.hub = Child("hub", _hub_cmd(fl, self.net), d / "hub.log")
+            self.stations = [Child(f"station-{i + 1}", _station_cmd(fl, self.net, i),
+                                   d / f"station-{i + 1}.log") for i in range(n)]
+            self.sonde = Child("sonde", [], d / "sonde.log")
+            self.fanout = FanOut(list(self.net.ports))
+            self.released = False
+            self.waiting = {c.name for c in self.stations} | {"hub"}
+            self.sonde_ready = False
+            self.sonde_end_t: float | None = None
+            self.stations_end_t: float | None = None
+            self.overdue: list[str] = []             # the stations stopped after the grace
+            self.busy_t = 0.0                        # when a station last printed a line
+            self.closed: set[str] = set()
+        except BaseException:
+            self.broker.stop()        # nothing else was started yet
+            raise
 
     def start_children(self) -> None:
         """Start the hub, the stations, then the sonde (sending to the fan-out's port; it
