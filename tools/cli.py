@@ -43,31 +43,37 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def build_parser() -> tuple[OneLineParser, dict[str, object]]:
-    """Build the top-level parser; returns it and the subcommand modules by name."""
+def build_parser() -> tuple[OneLineParser, dict[str, object], dict[str, OneLineParser]]:
+    """Build the top-level parser; returns it, the subcommand modules by name and their
+    parsers by name."""
     parser = OneLineParser(
         prog="chutewind",
         description="Scale-model parachute GPS wind sonde: emulator, ground station, CARP.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     modules: dict[str, object] = {}
+    parsers: dict[str, OneLineParser] = {}
     for name in COMMANDS:
         modname = f"tools.cmd_{name}"
         if importlib.util.find_spec(modname) is None:
             continue
         module = importlib.import_module(modname)
-        module.register(sub)
+        parsers[name] = module.register(sub)
         modules[name] = module
-    return parser, modules
+    return parser, modules, parsers
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the process exit code."""
-    parser, modules = build_parser()
-    args = parser.parse_args(argv)
+    parser, modules, parsers = build_parser()
+    args, extra = parser.parse_known_args(argv)
     if not args.command:
+        if extra:
+            parser.error(f"unrecognized arguments: {' '.join(extra)}")
         parser.print_help(sys.stderr)
         return 2
+    if extra:  # said by the subcommand's parser, so that the line names the command
+        parsers[args.command].error(f"unrecognized arguments: {' '.join(extra)}")
     prog = f"chutewind {args.command}"
     debug = os.environ.get("CHUTEWIND_DEBUG") == "1"
     try:
