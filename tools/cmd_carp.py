@@ -20,12 +20,15 @@ from tools.errors import UsageError
 #: them (repeated here so that --help does not import the station; a test checks they agree)
 BELOW_CHOICES = ("boundary_layer", "persistence")
 PRIOR_SIGMA_DEFAULT = 2.744
+#: the choices of --profile-format: "auto" and physics.profiles.FORMATS (repeated for the same
+#: reason; the same test checks them)
+PROFILE_FORMATS = ("auto", "profile", "uwyo-csv", "uwyo-text", "sharppy", "igra2", "iem-json")
 
 EPILOG = """\
 the profile: chutewind's wind profile CSV (the ground station's profile.csv) or a sounding
-(University of Wyoming CSV/text, SHARPpy, IGRA 2); levels must run one way without repeats,
-cover the drop (at most --max-extrapolation-m missing at either end) and have no hole wider
-than --max-gap-m (500 m in a profile CSV, 2500 m between a sounding's levels).
+(University of Wyoming CSV/text, SHARPpy, IGRA 2, IEM RAOB JSON); levels must run one way
+without repeats, cover the drop (at most --max-extrapolation-m missing at either end) and have
+no hole wider than --max-gap-m (500 m in a profile CSV, 2500 m between a sounding's levels).
 example:
   chutewind carp --profile flights/X/profile.csv --target 35.1,-79.0,100 --heading 90 \\
       --kias 130 --altitude-ft 10000 --payload C-9 --mass-kg 112 --geojson drop.geojson
@@ -53,10 +56,10 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--profile", required=True, metavar="CSV",
                    help="wind profile CSV or sounding file")
     p.add_argument("--profile-format", default="auto",
-                   choices=("auto", "profile", "uwyo-csv", "uwyo-text", "sharppy", "igra2"),
+                   choices=PROFILE_FORMATS,
                    help="format of --profile (default: recognised from its content)")
     p.add_argument("--sounding-index", type=int, default=0, metavar="N",
-                   help="which sounding of an IGRA 2 file (0 = first)")
+                   help="which sounding of a file of several (IGRA 2, IEM JSON; 0 = first)")
     p.add_argument("--target", required=True, metavar="LAT,LON[,ELEV_M]",
                    help="target latitude, longitude (deg) and elevation (m MSL, default 0)")
     p.add_argument("--heading", required=True, type=float, metavar="DEG",

@@ -225,12 +225,14 @@ def test_prior_options(tmp_path, data_dir, profile_csv) -> None:
 
     from ground.predict import FITTED, GUESSES
     from ground.sonde import DEFAULT_SONDE
+    from physics.profiles import FORMATS
     from tools import cmd_carp
     from tools.errors import UsageError
 
     # what --help says without importing the station is what the model holds
     assert tuple(str(g) for g in GUESSES) == cmd_carp.BELOW_CHOICES
     assert FITTED.prior_sigma_ms == cmd_carp.PRIOR_SIGMA_DEFAULT
+    assert ("auto", *FORMATS) == cmd_carp.PROFILE_FORMATS
     p = argparse.ArgumentParser()
     cmd_carp.add_prediction_arguments(p)
 
@@ -269,3 +271,24 @@ def test_ground_with_a_bad_prior_stops_before_any_output(tmp_path, capsys) -> No
     _, err = capsys.readouterr()
     assert code == 2 and err.count("\n") == 1 and "--prior-from" in err
     assert not out.exists()
+
+
+def test_every_sounding_format_can_be_named(data_dir, capsys) -> None:
+    """``--profile-format`` takes every format ``auto`` recognises: the 56-station IEM file
+    named as iem-json gives what its recognition gives, sounding by sounding."""
+    iem = str(data_dir / "soundings/iem/raob_1999-05-04_00Z_56stations.json")
+    argv = ["carp", "--profile", iem, "--sounding-index", "3", "--members", "0", "--json",
+            "--target", "35.1,-79.0,400", "--heading", "90", "--kias", "130",
+            "--altitude-ft", "10000", "--payload", "C-9", "--mass-kg", "112"]
+    assert main(argv) == 0
+    auto = json.loads(capsys.readouterr().out)
+    assert main([*argv, "--profile-format", "iem-json"]) == 0
+    named = json.loads(capsys.readouterr().out)
+    assert named["release"] == auto["release"] and named["profile"] == auto["profile"]
+    # the file's fourth sounding (IEM's JSON, read here without our reader): its station and
+    # its lowest level with a wind
+    raw = json.loads(Path(iem).read_text())["profiles"][3]
+    winds = [lv["hght"] for lv in raw["profile"]
+             if None not in (lv["hght"], lv["drct"], lv["sknt"])]
+    assert raw["station"] in named["profile"]["name"]
+    assert named["profile"]["alt_min_msl_m"] == pytest.approx(min(winds))
