@@ -321,7 +321,7 @@ class FileSourceLink(Link):
         if timing == "recorded" and self.file_kind == "bytes":
             raise LinkError(
                 f"{self.path}: no recorded timing in this file (not a raw log, .tlog, NMEA "
-                "text or UBX); read it with timing='fast'", str(self.path),
+                "text or UBX): it cannot be played at its own pace", str(self.path),
             )
         self.format_stats = {
             "rawlog": {"damaged": 0, "bytes_skipped": 0, "truncated": 0},
