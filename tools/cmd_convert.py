@@ -108,6 +108,8 @@ def run(args: argparse.Namespace) -> int:
     out = None if args.out == "-" else Path(args.out)
     if out is not None and (out.resolve() == src.resolve() or out.is_dir()):
         raise UsageError(f"--out {out} would overwrite the input or is a folder")
+    if out is not None and not out.parent.is_dir():
+        raise UsageError(f"--out {out}: no such folder {out.parent}")
     kind = input_kind(src)
     epochs, vel = read_track(src, kind, args.velocity)
     fixes = gps_epochs(epochs, args.rate_hz, velocity=vel)

@@ -73,3 +73,14 @@ def test_mistakes_are_one_line_and_touch_no_output(source, argv, message, data_d
     err = capsys.readouterr().err
     assert rc == 2 and message in err and len(err.strip().splitlines()) == 1
     assert out.read_bytes() == b"kept"
+
+
+def test_out_in_a_missing_folder_is_named_as_given(data_dir, tmp_path, capsys):
+    """``--out`` in a folder that does not exist: one line naming the path the user gave
+    (not the temporary ``.part`` file the conversion is written through), before any reading."""
+    out = tmp_path / "no_such_folder" / "out.nmea"
+    rc = main(["convert", str(data_dir / RSS903), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2 and len(err.strip().splitlines()) == 1, err
+    assert f"--out {out}: no such folder" in err and ".part" not in err, err
+    assert not out.parent.exists()
