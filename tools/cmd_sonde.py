@@ -34,8 +34,8 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                         "file... (default udpout:127.0.0.1:10110 for NMEA, :14550 for MAVLink)")
     p.add_argument("--proto", choices=("nmea", "ubx", "mavlink"), default=None,
                    help="telemetry protocol: the receiver's NMEA relayed, its UBX relayed "
-                        "(with the sonde's status as NMEA), or MAVLink 2 (default: the "
-                        "scenario's)")
+                        "(with the sonde's status as NMEA; the receiver is then a u-blox, "
+                        "as with --gps-proto ubx), or MAVLink 2 (default: the scenario's)")
     p.add_argument("--speed", default="1", metavar="N|max",
                    help="sim seconds per real second, or 'max' for as fast as possible "
                         "(default 1: real time)")
@@ -105,6 +105,20 @@ def _speed(text: str) -> float | str:
     if not v > 0 or v != v or v == float("inf"):
         raise UsageError(f"--speed must be a positive number or 'max', got {text!r}")
     return v
+
+
+def _gps_proto(args: argparse.Namespace, proto: str) -> str | None:
+    """The receiver the firmware is built for: ``--gps-proto``, and a u-blox whenever the
+    telemetry is the UBX relay (``proto`` ubx): the relay passes on the receiver's UBX
+    frames, of which an NMEA receiver sends none (its sentences would go out alone). None:
+    the scenario's ``[receiver] protocol``."""
+    from tools.errors import UsageError
+
+    if proto != "ubx":
+        return args.gps_proto
+    if args.gps_proto == "nmea":
+        raise UsageError("--proto ubx relays a u-blox receiver's UBX: not with --gps-proto nmea")
+    return "ubx"
 
 
 def _with_receiver(scenario, proto: str | None, seed: int | None):  # noqa: ANN001, ANN202
@@ -250,8 +264,9 @@ def run(args: argparse.Namespace) -> int:
     from protocol.clock import make_clock
     from protocol.links import PtyLink, open_link, parse_link
 
-    scenario = _with_receiver(load_scenario(args.scenario), args.gps_proto, args.seed)
+    scenario = load_scenario(args.scenario)
     proto = args.proto or scenario.downlink.proto
+    scenario = _with_receiver(scenario, _gps_proto(args, proto), args.seed)
     sonde_id = args.sonde_id if args.sonde_id is not None else scenario.sonde_id
     key = _signing_key(args, proto)
     quiet = args.quiet

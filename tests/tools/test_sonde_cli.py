@@ -81,6 +81,27 @@ def test_ubx_capture_relayed_by_the_cli_and_read_by_the_station(data_dir: Path,
     assert len(rows) == 1 + 39
 
 
+def test_proto_ubx_sends_ubx(tmp_path: Path, capsys) -> None:
+    """``--proto ubx`` on the default scenario (its receiver model prints NMEA) relays a
+    u-blox's NAV-PVT frames, as pyubx2 reads them - not the receiver's NMEA alone - and
+    ``--gps-proto nmea`` with it is refused before the downlink file is made."""
+    from pyubx2 import UBXReader
+
+    relay = tmp_path / "relay.ubx"
+    assert main(["sonde", "--proto", "ubx", "--speed", "max", "--duration", "120",
+                 "--link", str(relay), "--quiet"]) in (0, 3)
+    with relay.open("rb") as f:
+        ids = [m.identity for _, m in UBXReader(f, protfilter=2, quitonerror=0)
+               if m is not None]
+    # the receiver is configured at once and prints one NAV-PVT per 1 Hz epoch
+    assert ids.count("NAV-PVT") >= 100, ids[:10]
+    bad = tmp_path / "bad.ubx"
+    assert main(["sonde", "--proto", "ubx", "--gps-proto", "nmea", "--speed", "max",
+                 "--link", str(bad), "--quiet"]) == 2
+    assert "not with --gps-proto nmea" in capsys.readouterr().err
+    assert not bad.exists()
+
+
 def test_a_failed_start_leaves_no_flight_folder(tmp_path: Path, capsys) -> None:
     folder = tmp_path / "flight"
     assert main(["ground", "--source", "/dev/ttyUSB9", "--flight-dir", str(folder),
