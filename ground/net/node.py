@@ -195,6 +195,10 @@ class HubNode:
         self.result = HubResult()
         self._stop = False
         self._closing = False
+        #: the end's work has begun: messages are no longer taken (:meth:`_finish`)
+        self._finishing = False
+        #: when our presence is due next (monotonic s)
+        self._next_beat = 0.0
         self._end_when_offline = False
         self._since_s: float | None = None
         #: per other hub, when its presence last came: the data clock (None: before any
@@ -214,7 +218,9 @@ class HubNode:
         self._client.on_subscribe = self._on_subscribe
         self._client.on_message = self._on_message
         self._loop = ClientLoop(self._client, spec, HUB_CLIENT)
-        self.counters: dict[str, int] = {"connects": 0, "disconnects": 0, "refused": 0}
+        #: ``after_end``: messages that came while the hub finished its sondes (not taken)
+        self.counters: dict[str, int] = {"connects": 0, "disconnects": 0, "refused": 0,
+                                         "after_end": 0}
         #: the merged products handed to paho, per kind; those the encoder refused (a
         #: message breaking its kind's rules: a bug of ours, logged) and the last reason
         self.published: dict[str, int] = {}
@@ -281,7 +287,7 @@ class HubNode:
         wall0, cpu0 = time.perf_counter(), time.process_time()
         if self._worker is not None:
             self._worker.start()
-        next_beat = next_look = 0.0
+        next_look = 0.0
         next_progress = time.monotonic() + self.progress_interval_s
         try:
             while not self._stop:
@@ -292,9 +298,9 @@ class HubNode:
                 if look:
                     self.core.poll()
                     next_look = now + LOOK_S
-                if self._since_s is not None and now >= next_beat:
+                if self._since_s is not None and now >= self._next_beat:
                     self._beat()
-                    next_beat = now + HEARTBEAT_S
+                    self._next_beat = now + HEARTBEAT_S
                 self._chores(now, CHORES_BUSY_S if read else CHORES_IDLE_S, look)
                 if self.progress is not None and now >= next_progress:
                     self.progress(self)
@@ -386,6 +392,9 @@ class HubNode:
                 o.next_files_s = now + self.opts.files_interval_s
 
     def _message(self, topic: str, payload: bytes) -> None:
+        if self._finishing:
+            self.counters["after_end"] += 1
+            return
         t_in = time.time()
         n_moves = len(self.core.takeovers)
         got = self.core.receive(topic, payload)
@@ -537,11 +546,13 @@ class HubNode:
 
     def _finish(self) -> None:
         """Every owned sonde finished (run again in order where needed), its final products
-        written and published (after the prediction worker has read every update)."""
+        written and published (after the prediction worker has read every update: while it
+        is waited for, the connection is kept alive - :meth:`_keep_connection`)."""
+        self._finishing = True
         done = self.core.finish()
         if self._worker is not None:
             self._feed_predictors(time.perf_counter())
-            self._worker.sync()
+            self._worker.sync(idle=self._keep_connection)
         for s in done:
             o = self.owned.get(s)
             if o is None:
@@ -552,6 +563,18 @@ class HubNode:
             if self.opts.flight_dir is not None:
                 d = self.opts.flight_dir / sonde_file_tag(s)
                 self.result.written += [d / "fixes.csv", *self._write_files(o)]
+
+    def _keep_connection(self) -> None:
+        """Serve the broker connection while the end's work waits (its keepalive, and our
+        presence every :data:`HEARTBEAT_S`): a hub silent for its keepalive is dropped by
+        the broker, which then sends its last will - the other hubs take its sondes - and
+        the final products published after would be lost. What comes meanwhile is counted
+        and not taken (:meth:`_message`)."""
+        self._loop.run_once(0.0)
+        now = time.monotonic()
+        if self._since_s is not None and now >= self._next_beat:
+            self._beat()
+            self._next_beat = now + HEARTBEAT_S
 
     def _close_client(self) -> None:
         self._closing = True

@@ -45,6 +45,8 @@ WORKER_NICE = 10
 #: Seconds the hub waits for the worker at the end (:meth:`PredictionWorker.sync`) while the
 #: worker lives and answers: a worker that reads nothing for this long is taken as stuck.
 SYNC_STALL_S = 120.0
+#: Seconds between two calls of :meth:`PredictionWorker.sync`'s ``idle`` while it waits.
+SYNC_IDLE_S = 0.2
 #: Update kinds after which a predictor's state is sent even without a new prediction
 #: (what ``latest`` and the summary show changes with them).
 _STATE_KINDS = frozenset({UpdateKind.RELEASE, UpdateKind.LANDING, UpdateKind.SMOOTHED})
@@ -198,10 +200,11 @@ class PredictionWorker:
             n += 1
         return n
 
-    def sync(self) -> bool:
+    def sync(self, idle: Callable[[], None] | None = None) -> bool:
         """Wait until the worker has read every update sent and sent every predictor's
-        state fresh (the end: nothing left behind). False when the worker died or stalled
-        (logged; the products then have what it sent)."""
+        state fresh (the end: nothing left behind); ``idle`` is called every
+        :data:`SYNC_IDLE_S` meanwhile (the hub keeps its broker connection alive). False when
+        the worker died or stalled (logged; the products then have what it sent)."""
         if self._proc is None:
             return False
         self._syncs += 1
@@ -210,8 +213,10 @@ class PredictionWorker:
         self.flush()
         last = time.monotonic()
         while True:
+            if idle is not None:
+                idle()
             try:
-                batch = self._from.get(timeout=0.5)
+                batch = self._from.get(timeout=SYNC_IDLE_S)
             except queue.Empty:
                 if not self._proc.is_alive() or time.monotonic() - last > SYNC_STALL_S:
                     log.error("the prediction worker %s; its last predictions are missing",

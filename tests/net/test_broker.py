@@ -6,6 +6,8 @@ the hub's topics."""
 from __future__ import annotations
 
 import dataclasses
+import functools
+import json
 import os
 import re
 import shutil
@@ -30,8 +32,11 @@ from ground.net.codec import (
     sonde_topic,
 )
 from ground.net.hub import CoreSettings
+from ground.net.loadgen import Replayer
 from ground.net.node import HubNode, HubOptions
 from ground.net.publish import Outgoing, Publisher
+from ground.predict import PredictConfig
+from ground.sonde import DEFAULT_SONDE
 from protocol.epoch import Epoch
 from protocol.links import parse_link
 from protocol.links.mqtt import (
@@ -43,7 +48,7 @@ from protocol.links.mqtt import (
     new_client,
 )
 from protocol.links.spec import parse_mqtt
-from tests.support.net import FAST, T0_UTC_S, subscribed
+from tests.support.net import FAST, RADIOS, T0_UTC_S, SlowToSmooth, subscribed
 from tools.broker import Broker
 
 REPO = Path(__file__).resolve().parents[2]
@@ -325,6 +330,56 @@ def test_the_hub_counts_malformed_and_oversized_messages_and_carries_on(broker, 
     assert (cnt["malformed"], cnt["oversized"], cnt["fixes_in"]) == (4, 1, 1)
     assert node.core.merges["1"].counters["fixes"] == 1
     assert not th.is_alive() and node.result.stopped_by == "interrupted"
+
+
+def test_a_hub_waiting_seconds_for_its_predictions_at_the_end_keeps_its_connection(
+        broker, recorded, tmp_path, monkeypatch) -> None:
+    """At its end a hub waits for its prediction worker (``PredictionWorker.sync``); a
+    worker seconds behind - here 3 s over the smoothed estimates, twice the broker's 1.5
+    keepalives of this hub - must not get the hub disconnected by the broker (which then
+    sends its last will) and its final products lost: the retained profile is the smoothed
+    one, the retained prediction the worker's last, and the broker dropped no one."""
+    import ground.net.node as node_mod
+
+    monkeypatch.setattr(node_mod, "HUB_CLIENT",
+                        dataclasses.replace(node_mod.HUB_CLIENT, keepalive_s=1))
+    url = f"{broker.url}/chutewind"
+    make = functools.partial(SlowToSmooth, DEFAULT_SONDE, ground_msl_m=0.0,
+                             config=PredictConfig(min_interval_s=10.0))
+    node = HubNode(parse_mqtt(url), CoreSettings(ground_msl_m=0.0, make_predictor=make),
+                   HubOptions(name="h", flight_dir=tmp_path))
+    th = threading.Thread(target=node.run, daemon=True)
+    th.start()
+    # the first sonde released and descending, not landed: smoothed at the hub's end
+    part = [r for r in recorded if r.t_s < T0_UTC_S + 45.0 and r.topic.endswith("/1/fix")]
+    try:
+        end = time.monotonic() + 20
+        while node._since_s is None and time.monotonic() < end:
+            time.sleep(0.02)
+        rep = Replayer(parse_mqtt(url), sorted(RADIOS), speed=100.0)
+        assert rep.connect()
+        assert rep.run(part, timeout_s=10.0).acked == len(part)
+        rep.close()
+        end = time.monotonic() + 10
+        while node.core.counters["fixes_in"] < len(part) and time.monotonic() < end:
+            time.sleep(0.02)
+    finally:
+        node.request_stop()
+        th.join(30)
+    assert not th.is_alive()
+    assert "exceeded timeout" not in broker.log_path.read_text()
+    final = json.loads((tmp_path / "1" / "summary.json").read_text())
+    assert final["sondes"][0]["wind"]["smoothed"]
+    got: dict[str, bytes] = {}
+    watch = MqttLink(parse_mqtt(f"{url}/hub/1/+"), config=FAST)
+    try:
+        end = time.monotonic() + 10
+        while len(got) < 3 and time.monotonic() < end:
+            got.update((ch.peer.rsplit("/", 1)[1], ch.data) for ch in watch.read(0.1))
+    finally:
+        watch.close()
+    assert decode(got["profile"], Kind.PROFILE).smoothed
+    assert decode(got["prediction"], Kind.PREDICTION) == node.core.prediction_message("1")
 
 
 def test_a_link_source_reads_stations_fixes_as_epochs(broker) -> None:

@@ -8,6 +8,8 @@ import time
 import numpy as np
 
 from ground.net.loadgen import Recorded
+from ground.predict import LivePredictor
+from ground.station import Update, UpdateKind
 from ground.synthetic import FlightPlan, fly, mavlink_chunks
 from physics.wind import LinearShear
 from protocol.impair import ImpairmentParams, impair_stream
@@ -66,3 +68,17 @@ def subscribed(link: MqttLink, timeout_s: float = 10.0) -> None:
     while not any(e.kind == "opened" for e in link.events) and time.monotonic() < end:
         assert not link.read(0.05)
     assert any(e.kind == "opened" for e in link.events)
+
+
+class SlowToSmooth(LivePredictor):
+    """The station's predictor, taking :data:`SLOW_SMOOTHED_S` over the post-flight smoothed
+    estimates: a prediction worker that is seconds behind at the hub's end (a busy machine,
+    a CARP per sonde)."""
+
+    def observe(self, u: Update) -> None:
+        super().observe(u)
+        if u.kind == UpdateKind.SMOOTHED:
+            time.sleep(SLOW_SMOOTHED_S)
+
+
+SLOW_SMOOTHED_S = 7.0
