@@ -376,7 +376,8 @@ def warnings_for(station: Station) -> list[str]:
         if s.descent is not None and s.descent["partial"]:
             out.append(f"{sid}: descent seen only from {s.descent['seen_from_alt_msl_m']:.0f} m "
                        "MSL (the data begin mid-descent): the profile covers what was seen")
-        elif tr.reported_release is not None and tr.release.t_s is not None \
+        elif tr.reported_release is not None and tr.release is not None \
+                and tr.release.t_s is not None \
                 and abs(tr.release.t_s - tr.reported_release.t_s) > 5.0:
             out.append(f"{sid}: release seen in the data "
                        f"{tr.release.t_s - tr.reported_release.t_s:+.1f} s from the sonde's "

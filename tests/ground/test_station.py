@@ -238,6 +238,28 @@ def test_reported_release_adopted_when_the_data_cannot_show_it(flight1) -> None:
     assert any("only 2-D fixes" in x for x in w)
 
 
+def test_a_summary_while_the_sonde_reports_a_release_the_data_do_not_show_yet(flight1
+                                                                              ) -> None:
+    # the sonde's release event ($PCWE) comes with its first falling fix; the track needs
+    # a few more to see the descent: a live summary (rebuilt every 2 s) built in between
+    # warns of no release and names the report, without failing
+    from protocol.nmea import encode_epoch, encode_event
+    from protocol.telemetry import SondeEvent
+
+    st = Station(ground_msl_m=0.0)
+    for e in flight1.epochs:
+        data = b"".join(encode_epoch(e))
+        if e.time_utc_s == flight1.release_utc_s:
+            data += encode_event(SondeEvent("", "release", "release", e.time_utc_s))
+        st.feed(Chunk(data, e.time_utc_s, ""))
+        if e.time_utc_s >= flight1.release_utc_s:
+            break
+    tr = st.sondes["nmea"].track
+    assert tr.reported_release is not None and tr.release is None
+    w = build_summary(st)["warnings"]
+    assert any(x.startswith("sonde nmea: never released") for x in w)
+
+
 def _gpsd_fixes(chk: Path) -> int:
     """gpsd's own decode of a capture (the .log.chk): TPV reports with a time and a 2-D or
     3-D mode. (gpsd also reports a first epoch's GGA alone, before it has a date: that TPV has
