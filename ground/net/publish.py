@@ -151,8 +151,10 @@ class Publisher:
             self._loop.wake()
 
     def stats(self) -> dict[str, Any]:
-        """Counters as JSON-ready data: offered, published (acknowledged by the broker),
-        refused, dropped, superseded, queued now, connects, disconnects, errors."""
+        """Counters as JSON-ready data: offered (the station's presences included),
+        published (acknowledged by the broker), refused, dropped, superseded, queued now,
+        unacked, connects, disconnects, errors; offered is the sum of published, refused,
+        dropped, superseded, queued, unacked and errors."""
         with self._lock:
             c = dict(self.counters)
             queued = len(self._queue) + len(self._retained)
@@ -173,7 +175,9 @@ class Publisher:
             return
         self._loop.connected_ok()
         self.connected = True
-        self.counters["connects"] += 1
+        with self._lock:
+            self.counters["connects"] += 1
+            self.counters["offered"] += 1
         self._send(online_topic(self.prefix, self.station),
                    OnlineMessage(online=True, since_s=round(self._started_s, 3)), True)
         log.info("publisher: connected to %s as station %s", self.spec.url, self.station)
@@ -249,6 +253,8 @@ class Publisher:
                                 self._queue.appendleft(out)
                         break
             if self.connected:
+                with self._lock:
+                    self.counters["offered"] += 1
                 self._send(online_topic(self.prefix, self.station),
                            OnlineMessage(online=False, since_s=None), True)
                 end = time.monotonic() + 1.0

@@ -104,6 +104,11 @@ def test_a_station_publishes_through_a_broker_killed_and_restarted(broker) -> No
     assert stats["dropped"] == 0 and stats["refused"] == 0
     assert stats["connects"] >= 2 and stats["disconnects"] >= 1
     assert stats["published"] >= 300
+    # every message accounted for, the station's presences (online on each connect,
+    # offline at the end) with the rest
+    assert stats["offered"] == 300 + stats["connects"] + 1
+    assert stats["offered"] == sum(stats[k] for k in (
+        "published", "refused", "dropped", "superseded", "queued", "unacked", "errors"))
     kinds = [e.kind for e in link.events]
     assert "lost" in kinds and "reopened" in kinds
     # offering never waited for the broker (its queue is a lock and a deque)

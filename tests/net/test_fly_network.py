@@ -40,9 +40,8 @@ def test_two_stations_one_hub_no_gap_where_one_station_had_one(tmp_path) -> None
     for name in ("station-1", "station-2"):
         pub = json.loads((d / name / "run.json").read_text())["publish"]
         assert pub["errors"] == 0 and pub["last_error"] == "", (name, pub)
-        # (published also counts the station's own online presences, which are not offered)
         assert pub["refused"] == pub["dropped"] == pub["queued"] == pub["unacked"] == 0, pub
-        assert pub["published"] >= pub["offered"] - pub["superseded"], (name, pub)
+        assert pub["published"] == pub["offered"] - pub["superseded"], (name, pub)
     hub_run = json.loads((d / "hub" / "hub.json").read_text())
     assert hub_run["unpublishable"] == 0, hub_run["last_publish_error"]
     assert all(hub_run["published"].get(k, 0) >= 1 for k in ("status", "profile", "prediction"))
