@@ -291,6 +291,9 @@ def test_the_documented_secured_broker_refuses_what_the_acl_forbids(secured) -> 
 
 def test_the_secured_broker_refuses_a_wrong_password_and_plain_tcp(secured) -> None:
     d, port = secured
+    # the clients' passwords are in clear text: for the broker's administrator only
+    modes = {p.name: p.stat().st_mode & 0o777 for p in (d / "clients").iterdir()}
+    assert modes and set(modes.values()) == {0o600}, modes
     bad = Client(f"mqtts://localhost:{port}/chutewind",
                  MqttAuth(username="station-1", password="guess", ca_file=d / "ca.crt"))
     assert bad.connected in ("Not authorized", "Bad user name or password")
