@@ -85,15 +85,17 @@ def hub_progress(prog: str) -> Any:
 
 
 def smoothing_child() -> None:
-    """The smoothing process's start: it dies with the hub, and leaves Ctrl-C (the
-    terminal's SIGINT, sent to the whole process group) to the hub, which then finishes
-    its sondes - smoothing them here (a worker interrupted too broke the pool: the hub
-    ended with an internal error and no smoothed products). :func:`run` starts it with
-    SIGINT ignored already, so that a Ctrl-C during its imports cannot reach it either."""
+    """The smoothing process's start: it is killed when the hub dies, and leaves Ctrl-C
+    (the terminal's SIGINT, sent to the whole process group) and a SIGTERM to the group (a
+    service manager's stop) to the hub, which then finishes its sondes - smoothing them
+    here (a worker interrupted or terminated too broke the pool: the hub ended with an
+    internal error and no smoothed products). :func:`run` starts it with both ignored
+    already, so that a signal during its imports cannot reach it either."""
     from ground.viz.procs import die_with_parent
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    die_with_parent()
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    die_with_parent(signal.SIGKILL)
 
 
 def smoothing_ready() -> bool:
@@ -135,8 +137,8 @@ def run(args: argparse.Namespace) -> int:
     # with us, and warmed up now
     pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
                                initializer=smoothing_child)
-    with sigint_ignored_by_children():
-        pool.submit(smoothing_ready)    # the process starts here, ignoring Ctrl-C from birth
+    with sigint_ignored_by_children(sigterm=True):
+        pool.submit(smoothing_ready)    # it starts here, ignoring Ctrl-C and SIGTERM from birth
     settings = CoreSettings(sonde=kwargs["sonde"], ground_msl_m=kwargs["ground_msl_m"],
                             bin_m=kwargs["bin_m"], make_predictor=make_predictor,
                             executor=pool)

@@ -153,7 +153,7 @@ class PredictionWorker:
         self._proc = self._ctx.Process(target=_main, args=(self._make, self._to, self._from,
                                                            self._nice),
                                        name=self._name, daemon=True)
-        with sigint_ignored_by_children():
+        with sigint_ignored_by_children(sigterm=True):
             self._proc.start()
         return self
 
@@ -235,7 +235,7 @@ class PredictionWorker:
             self._to.put(None)
         self._proc.join(5.0)
         if self._proc.is_alive():
-            self._proc.terminate()
+            self._proc.kill()              # it ignores SIGTERM (_main)
             self._proc.join(5.0)
         for q in (self._to, self._from):
             q.close()
@@ -280,14 +280,16 @@ class _Run:
 
 def _main(make: Callable[[], Any], inbox: Any, outbox: Any, nice: int) -> None:
     """The worker process: batches in, states out, until None (or the hub dies). Ctrl-C
-    (the terminal's SIGINT, sent to the whole process group) is the hub's to handle: it
-    stops reading and then waits here for the last predictions. The worker is started with
-    SIGINT ignored already (:meth:`PredictionWorker.start`); ignoring it here too covers a
-    start outside the main thread, where that cannot be arranged."""
+    (the terminal's SIGINT, sent to the whole process group) and a SIGTERM to the group (a
+    service manager's stop) are the hub's to handle: it stops reading and then waits here
+    for the last predictions. The worker is started with both ignored already
+    (:meth:`PredictionWorker.start`); ignoring them here too covers a start outside the
+    main thread, where that cannot be arranged. It is killed when the hub dies."""
     from ground.viz.procs import die_with_parent
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    die_with_parent()
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    die_with_parent(signal.SIGKILL)
     with contextlib.suppress(OSError):
         os.nice(nice)
     runs: dict[int, _Run] = {}

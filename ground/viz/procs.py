@@ -18,19 +18,22 @@ DEFAULT_WEB_PORT = 9090
 DEFAULT_WEB_GRPC_PORT = 9877
 
 
-def die_with_parent() -> None:
-    """In the child, before exec: ask Linux to send SIGTERM when the parent dies
-    (prctl PR_SET_PDEATHSIG); elsewhere nothing (the server is stopped by close)."""
+def die_with_parent(sig: int = signal.SIGTERM) -> None:
+    """In the child, before exec: ask Linux to send ``sig`` when the parent dies
+    (prctl PR_SET_PDEATHSIG; SIGKILL for a child that ignores SIGTERM); elsewhere nothing
+    (the server is stopped by close)."""
     if sys.platform.startswith("linux"):
         import ctypes
 
         libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, signal.SIGTERM, 0, 0, 0)      # 1 = PR_SET_PDEATHSIG
+        libc.prctl(1, sig, 0, 0, 0)      # 1 = PR_SET_PDEATHSIG
 
 
 @contextlib.contextmanager
-def sigint_ignored_by_children() -> Iterator[None]:
-    """Child processes started inside the block ignore SIGINT from their first instruction.
+def sigint_ignored_by_children(*, sigterm: bool = False) -> Iterator[None]:
+    """Child processes started inside the block ignore SIGINT (and SIGTERM with
+    ``sigterm``: what a service manager or ``kill -- -PGID`` sends the whole process group)
+    from their first instruction.
 
     A terminal's Ctrl-C goes to the whole process group. A child that sets SIG_IGN itself
     does so only after its imports, and a Ctrl-C before then interrupts it with a
@@ -42,11 +45,13 @@ def sigint_ignored_by_children() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    sigs = (signal.SIGINT, signal.SIGTERM) if sigterm else (signal.SIGINT,)
+    old = {s: signal.signal(s, signal.SIG_IGN) for s in sigs}
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, old)
+        for s, h in old.items():
+            signal.signal(s, h)
 
 
 def terminate(proc: subprocess.Popen, timeout_s: float = 5.0) -> None:

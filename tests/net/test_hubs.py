@@ -20,7 +20,7 @@ from ground.net.hub import owner
 from ground.net.loadgen import Replayer
 from protocol.links.mqtt import MqttLink
 from protocol.links.spec import parse_mqtt
-from tests.support.net import FAST, RADIOS, subscribed
+from tests.support.net import FAST, RADIOS, T0_UTC_S, subscribed
 
 REPO = Path(__file__).resolve().parents[2]
 #: The replay's pace: about 120 messages a second into each prefix, which three hub
@@ -110,11 +110,10 @@ def test_a_killed_hub_hands_its_sonde_over_within_5_s_and_nothing_is_lost(
     assert doc["sondes"][0]["landed"] is not None and doc["merge"]["gaps"] == 0
 
 
-def test_ctrl_c_ends_a_hub_with_its_smoothed_products_and_predictions(
-        broker, recorded, tmp_path) -> None:
-    """Ctrl-C in a terminal interrupts the hub's whole process group - its smoothing and
-    prediction processes too: the hub must still finish its sondes (smoothed, with their
-    predictions) and exit 0."""
+def stopped_with_its_group(broker, recs, tmp_path: Path, sig: int) -> None:
+    """A hub in a process group of its own (as under a terminal or a service manager)
+    reads ``recs``, then ``sig`` goes to the whole group; it must exit 0 having read every
+    message, interrupted, without an internal error."""
     log = open(tmp_path / "h.log", "w")  # noqa: SIM115 - the child's
     p = subprocess.Popen(
         [sys.executable, "-m", "tools.cli", "hub", "--broker", f"{broker.url}/chutewind",
@@ -126,10 +125,10 @@ def test_ctrl_c_ends_a_hub_with_its_smoothed_products_and_predictions(
         wait_listening(tmp_path, ["h"])
         rep = Replayer(parse_mqtt(f"{broker.url}/chutewind"), sorted(RADIOS), speed=100.0)
         assert rep.connect()
-        stats = rep.run(recorded, timeout_s=10.0)
+        stats = rep.run(recs, timeout_s=10.0)
         rep.close()
         time.sleep(0.5)
-        os.killpg(p.pid, signal.SIGINT)             # as a terminal's Ctrl-C does
+        os.killpg(p.pid, sig)
         assert p.wait(60) == 0, (tmp_path / "h.log").read_text()
     finally:
         if p.poll() is None:
@@ -137,10 +136,31 @@ def test_ctrl_c_ends_a_hub_with_its_smoothed_products_and_predictions(
             p.wait()
     text = (tmp_path / "h.log").read_text()
     assert "internal error" not in text and "Traceback" not in text, text
-    assert stats.acked == stats.sent == len(recorded)
+    assert "worker died" not in text, text
+    assert stats.acked == stats.sent == len(recs)
     assert json.loads((tmp_path / "h" / "hub.json").read_text())["stopped_by"] == "interrupted"
+
+
+def test_ctrl_c_ends_a_hub_with_its_smoothed_products_and_predictions(
+        broker, recorded, tmp_path) -> None:
+    """Ctrl-C in a terminal interrupts the hub's whole process group - its smoothing and
+    prediction processes too: the hub must still finish its sondes (smoothed, with their
+    predictions) and exit 0."""
+    stopped_with_its_group(broker, recorded, tmp_path, signal.SIGINT)
     for sonde in ("1", "2"):
         doc = json.loads((tmp_path / "h" / sonde / "summary.json").read_text())
         entry = doc["sondes"][0]
         assert entry["landed"] is not None and entry["wind"]["smoothed"], entry
         assert entry["predicted_impacts"] and doc["prediction"]["counters"]["sonde_predictions"]
+
+
+def test_sigterm_to_its_process_group_mid_flight_ends_a_hub_with_its_products(
+        broker, recorded, tmp_path) -> None:
+    """A service manager's stop (systemd's SIGTERM to the whole control group, ``kill --
+    -PGID``) reaches the hub's smoothing and prediction processes too: the hub must still
+    finish its sondes - smoothed there, mid-descent - and exit 0."""
+    part = [r for r in recorded if r.t_s < T0_UTC_S + 60.0]       # both descending
+    stopped_with_its_group(broker, part, tmp_path, signal.SIGTERM)
+    for sonde in ("1", "2"):
+        entry = json.loads((tmp_path / "h" / sonde / "summary.json").read_text())["sondes"][0]
+        assert entry["landed"] is None and entry["wind"]["smoothed"], entry
