@@ -8,6 +8,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
+import logging
 import os
 import re
 import shutil
@@ -412,6 +413,26 @@ def test_a_link_source_reads_stations_fixes_as_epochs(broker) -> None:
     s = st.sondes["1"]
     assert s.kind == "net" and s.track.counters["fixes"] == 20
     assert s.peers == ["chutewind/hill/1/fix"]
+
+
+def test_a_client_whose_broker_is_not_there_says_so_once(caplog) -> None:
+    """A wrong address or a broker not started: the link (as the station's publisher and
+    the hub, one ClientLoop each) warns once that it cannot connect, and keeps trying."""
+    from protocol.ports import free_port
+
+    url = f"mqtt://127.0.0.1:{free_port()}/chutewind"          # nobody listens there
+    caplog.set_level(logging.WARNING, logger="protocol.links")
+    link = MqttLink(parse_mqtt(url), config=FAST)
+    try:
+        end = time.monotonic() + 1.5
+        while time.monotonic() < end:
+            assert not link.read(0.1)
+        attempts = link._loop.attempts
+    finally:
+        link.close()
+    said = [r.getMessage() for r in caplog.records if "cannot connect" in r.getMessage()]
+    assert attempts >= 3 and len(said) == 1, (attempts, said)
+    assert said[0].startswith(f"cannot connect to {url}: ") and "retrying" in said[0]
 
 
 def test_mqtt_and_mqtts_urls() -> None:
