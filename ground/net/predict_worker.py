@@ -45,6 +45,8 @@ WORKER_NICE = 10
 #: Seconds the hub waits for the worker at the end (:meth:`PredictionWorker.sync`) while the
 #: worker lives and answers: a worker that reads nothing for this long is taken as stuck.
 SYNC_STALL_S = 120.0
+#: Seconds between two calls of :meth:`PredictionWorker.sync`'s ``idle`` while it waits.
+SYNC_IDLE_S = 0.2
 #: Update kinds after which a predictor's state is sent even without a new prediction
 #: (what ``latest`` and the summary show changes with them).
 _STATE_KINDS = frozenset({UpdateKind.RELEASE, UpdateKind.LANDING, UpdateKind.SMOOTHED})
@@ -151,7 +153,7 @@ class PredictionWorker:
         self._proc = self._ctx.Process(target=_main, args=(self._make, self._to, self._from,
                                                            self._nice),
                                        name=self._name, daemon=True)
-        with sigint_ignored_by_children():
+        with sigint_ignored_by_children(sigterm=True):
             self._proc.start()
         return self
 
@@ -198,10 +200,11 @@ class PredictionWorker:
             n += 1
         return n
 
-    def sync(self) -> bool:
+    def sync(self, idle: Callable[[], None] | None = None) -> bool:
         """Wait until the worker has read every update sent and sent every predictor's
-        state fresh (the end: nothing left behind). False when the worker died or stalled
-        (logged; the products then have what it sent)."""
+        state fresh (the end: nothing left behind); ``idle`` is called every
+        :data:`SYNC_IDLE_S` meanwhile (the hub keeps its broker connection alive). False when
+        the worker died or stalled (logged; the products then have what it sent)."""
         if self._proc is None:
             return False
         self._syncs += 1
@@ -210,8 +213,10 @@ class PredictionWorker:
         self.flush()
         last = time.monotonic()
         while True:
+            if idle is not None:
+                idle()
             try:
-                batch = self._from.get(timeout=0.5)
+                batch = self._from.get(timeout=SYNC_IDLE_S)
             except queue.Empty:
                 if not self._proc.is_alive() or time.monotonic() - last > SYNC_STALL_S:
                     log.error("the prediction worker %s; its last predictions are missing",
@@ -230,7 +235,7 @@ class PredictionWorker:
             self._to.put(None)
         self._proc.join(5.0)
         if self._proc.is_alive():
-            self._proc.terminate()
+            self._proc.kill()              # it ignores SIGTERM (_main)
             self._proc.join(5.0)
         for q in (self._to, self._from):
             q.close()
@@ -275,14 +280,16 @@ class _Run:
 
 def _main(make: Callable[[], Any], inbox: Any, outbox: Any, nice: int) -> None:
     """The worker process: batches in, states out, until None (or the hub dies). Ctrl-C
-    (the terminal's SIGINT, sent to the whole process group) is the hub's to handle: it
-    stops reading and then waits here for the last predictions. The worker is started with
-    SIGINT ignored already (:meth:`PredictionWorker.start`); ignoring it here too covers a
-    start outside the main thread, where that cannot be arranged."""
+    (the terminal's SIGINT, sent to the whole process group) and a SIGTERM to the group (a
+    service manager's stop) are the hub's to handle: it stops reading and then waits here
+    for the last predictions. The worker is started with both ignored already
+    (:meth:`PredictionWorker.start`); ignoring them here too covers a start outside the
+    main thread, where that cannot be arranged. It is killed when the hub dies."""
     from ground.viz.procs import die_with_parent
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    die_with_parent()
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    die_with_parent(signal.SIGKILL)
     with contextlib.suppress(OSError):
         os.nice(nice)
     runs: dict[int, _Run] = {}

@@ -6,6 +6,9 @@ the hub's topics."""
 from __future__ import annotations
 
 import dataclasses
+import functools
+import json
+import logging
 import os
 import re
 import shutil
@@ -30,8 +33,11 @@ from ground.net.codec import (
     sonde_topic,
 )
 from ground.net.hub import CoreSettings
+from ground.net.loadgen import Replayer
 from ground.net.node import HubNode, HubOptions
 from ground.net.publish import Outgoing, Publisher
+from ground.predict import PredictConfig
+from ground.sonde import DEFAULT_SONDE
 from protocol.epoch import Epoch
 from protocol.links import parse_link
 from protocol.links.mqtt import (
@@ -43,7 +49,7 @@ from protocol.links.mqtt import (
     new_client,
 )
 from protocol.links.spec import parse_mqtt
-from tests.support.net import FAST, T0_UTC_S, subscribed
+from tests.support.net import FAST, RADIOS, T0_UTC_S, SlowToSmooth, subscribed
 from tools.broker import Broker
 
 REPO = Path(__file__).resolve().parents[2]
@@ -99,6 +105,11 @@ def test_a_station_publishes_through_a_broker_killed_and_restarted(broker) -> No
     assert stats["dropped"] == 0 and stats["refused"] == 0
     assert stats["connects"] >= 2 and stats["disconnects"] >= 1
     assert stats["published"] >= 300
+    # every message accounted for, the station's presences (online on each connect,
+    # offline at the end) with the rest
+    assert stats["offered"] == 300 + stats["connects"] + 1
+    assert stats["offered"] == sum(stats[k] for k in (
+        "published", "refused", "dropped", "superseded", "queued", "unacked", "errors"))
     kinds = [e.kind for e in link.events]
     assert "lost" in kinds and "reopened" in kinds
     # offering never waited for the broker (its queue is a lock and a deque)
@@ -281,6 +292,9 @@ def test_the_documented_secured_broker_refuses_what_the_acl_forbids(secured) -> 
 
 def test_the_secured_broker_refuses_a_wrong_password_and_plain_tcp(secured) -> None:
     d, port = secured
+    # the clients' passwords are in clear text: for the broker's administrator only
+    modes = {p.name: p.stat().st_mode & 0o777 for p in (d / "clients").iterdir()}
+    assert modes and set(modes.values()) == {0o600}, modes
     bad = Client(f"mqtts://localhost:{port}/chutewind",
                  MqttAuth(username="station-1", password="guess", ca_file=d / "ca.crt"))
     assert bad.connected in ("Not authorized", "Bad user name or password")
@@ -327,6 +341,56 @@ def test_the_hub_counts_malformed_and_oversized_messages_and_carries_on(broker, 
     assert not th.is_alive() and node.result.stopped_by == "interrupted"
 
 
+def test_a_hub_waiting_seconds_for_its_predictions_at_the_end_keeps_its_connection(
+        broker, recorded, tmp_path, monkeypatch) -> None:
+    """At its end a hub waits for its prediction worker (``PredictionWorker.sync``); a
+    worker seconds behind - here 3 s over the smoothed estimates, twice the broker's 1.5
+    keepalives of this hub - must not get the hub disconnected by the broker (which then
+    sends its last will) and its final products lost: the retained profile is the smoothed
+    one, the retained prediction the worker's last, and the broker dropped no one."""
+    import ground.net.node as node_mod
+
+    monkeypatch.setattr(node_mod, "HUB_CLIENT",
+                        dataclasses.replace(node_mod.HUB_CLIENT, keepalive_s=1))
+    url = f"{broker.url}/chutewind"
+    make = functools.partial(SlowToSmooth, DEFAULT_SONDE, ground_msl_m=0.0,
+                             config=PredictConfig(min_interval_s=10.0))
+    node = HubNode(parse_mqtt(url), CoreSettings(ground_msl_m=0.0, make_predictor=make),
+                   HubOptions(name="h", flight_dir=tmp_path))
+    th = threading.Thread(target=node.run, daemon=True)
+    th.start()
+    # the first sonde released and descending, not landed: smoothed at the hub's end
+    part = [r for r in recorded if r.t_s < T0_UTC_S + 45.0 and r.topic.endswith("/1/fix")]
+    try:
+        end = time.monotonic() + 20
+        while node._since_s is None and time.monotonic() < end:
+            time.sleep(0.02)
+        rep = Replayer(parse_mqtt(url), sorted(RADIOS), speed=100.0)
+        assert rep.connect()
+        assert rep.run(part, timeout_s=10.0).acked == len(part)
+        rep.close()
+        end = time.monotonic() + 10
+        while node.core.counters["fixes_in"] < len(part) and time.monotonic() < end:
+            time.sleep(0.02)
+    finally:
+        node.request_stop()
+        th.join(30)
+    assert not th.is_alive()
+    assert "exceeded timeout" not in broker.log_path.read_text()
+    final = json.loads((tmp_path / "1" / "summary.json").read_text())
+    assert final["sondes"][0]["wind"]["smoothed"]
+    got: dict[str, bytes] = {}
+    watch = MqttLink(parse_mqtt(f"{url}/hub/1/+"), config=FAST)
+    try:
+        end = time.monotonic() + 10
+        while len(got) < 3 and time.monotonic() < end:
+            got.update((ch.peer.rsplit("/", 1)[1], ch.data) for ch in watch.read(0.1))
+    finally:
+        watch.close()
+    assert decode(got["profile"], Kind.PROFILE).smoothed
+    assert decode(got["prediction"], Kind.PREDICTION) == node.core.prediction_message("1")
+
+
 def test_a_link_source_reads_stations_fixes_as_epochs(broker) -> None:
     from ground.station import Station
 
@@ -349,6 +413,26 @@ def test_a_link_source_reads_stations_fixes_as_epochs(broker) -> None:
     s = st.sondes["1"]
     assert s.kind == "net" and s.track.counters["fixes"] == 20
     assert s.peers == ["chutewind/hill/1/fix"]
+
+
+def test_a_client_whose_broker_is_not_there_says_so_once(caplog) -> None:
+    """A wrong address or a broker not started: the link (as the station's publisher and
+    the hub, one ClientLoop each) warns once that it cannot connect, and keeps trying."""
+    from protocol.ports import free_port
+
+    url = f"mqtt://127.0.0.1:{free_port()}/chutewind"          # nobody listens there
+    caplog.set_level(logging.WARNING, logger="protocol.links")
+    link = MqttLink(parse_mqtt(url), config=FAST)
+    try:
+        end = time.monotonic() + 1.5
+        while time.monotonic() < end:
+            assert not link.read(0.1)
+        attempts = link._loop.attempts
+    finally:
+        link.close()
+    said = [r.getMessage() for r in caplog.records if "cannot connect" in r.getMessage()]
+    assert attempts >= 3 and len(said) == 1, (attempts, said)
+    assert said[0].startswith(f"cannot connect to {url}: ") and "retrying" in said[0]
 
 
 def test_mqtt_and_mqtts_urls() -> None:
