@@ -248,7 +248,8 @@ def progress_printer(prog: str, repeat_s: float = 30.0) -> Any:
 
 @contextmanager
 def stop_on_signals(session: Any) -> Iterator[None]:
-    """Ctrl-C and SIGTERM ask the session to stop cleanly (products written, exit 0); a
+    """Ctrl-C and SIGTERM ask the session (or a hub: its ``request_stop``) to stop cleanly
+    (products written, exit 0); a
     second Ctrl-C while it finishes interrupts it for good. Every SIGTERM only asks: a
     parent's death signal (``chutewind fly`` killed) comes once per thread of the parent,
     as the child is handed from one to the next, so two or three arrive within

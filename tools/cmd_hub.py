@@ -10,7 +10,6 @@ import argparse
 import functools
 import multiprocessing
 import os
-import signal
 import socket
 import sys
 from concurrent.futures import ProcessPoolExecutor
@@ -84,20 +83,6 @@ def hub_progress(prog: str) -> Any:
     return show
 
 
-def smoothing_child() -> None:
-    """The smoothing process's start: it is killed when the hub dies, and leaves Ctrl-C
-    (the terminal's SIGINT, sent to the whole process group) and a SIGTERM to the group (a
-    service manager's stop) to the hub, which then finishes its sondes - smoothing them
-    here (a worker interrupted or terminated too broke the pool: the hub ended with an
-    internal error and no smoothed products). :func:`run` starts it with both ignored
-    already, so that a signal during its imports cannot reach it either."""
-    from ground.viz.procs import die_with_parent
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    die_with_parent(signal.SIGKILL)
-
-
 def smoothing_ready() -> bool:
     """The smoothing worker's first job: its imports, before a landing needs them."""
     import ground.station  # noqa: F401
@@ -108,9 +93,9 @@ def smoothing_ready() -> bool:
 def run(args: argparse.Namespace) -> int:
     from ground.net.hub import CoreSettings
     from ground.net.node import HubNode, HubOptions
-    from ground.viz.procs import sigint_ignored_by_children
+    from ground.viz.procs import helper_of_the_parent, stop_signals_ignored_by_children
     from tools.cmd_carp import live_predictor_from_args
-    from tools.cmd_ground import end_on_stdin_eof, station_settings
+    from tools.cmd_ground import end_on_stdin_eof, station_settings, stop_on_signals
     from tools.errors import UsageError
 
     prog = "chutewind hub"
@@ -136,8 +121,8 @@ def run(args: argparse.Namespace) -> int:
     # waiting on a lock for ever; a fork server outlived a hub killed with SIGKILL), dying
     # with us, and warmed up now
     pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=smoothing_child)
-    with sigint_ignored_by_children(sigterm=True):
+                               initializer=helper_of_the_parent)
+    with stop_signals_ignored_by_children():
         pool.submit(smoothing_ready)    # it starts here, ignoring Ctrl-C and SIGTERM from birth
     settings = CoreSettings(sonde=kwargs["sonde"], ground_msl_m=kwargs["ground_msl_m"],
                             bin_m=kwargs["bin_m"], make_predictor=make_predictor,
@@ -156,17 +141,10 @@ def run(args: argparse.Namespace) -> int:
     if args.end_on_stdin_eof:
         end_on_stdin_eof(node)
 
-    def handler(signum: int, frame: object) -> None:
-        node.request_stop()
-        if signum == signal.SIGINT:
-            signal.signal(signum, signal.default_int_handler)
-
-    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        res = node.run()
+        with stop_on_signals(node):
+            res = node.run()
     finally:
-        for s, h in old.items():
-            signal.signal(s, h)
         pool.shutdown(wait=True)
     if not args.quiet:
         rec = node.run_record()

@@ -298,9 +298,7 @@ class HubNode:
                 if look:
                     self.core.poll()
                     next_look = now + LOOK_S
-                if self._since_s is not None and now >= self._next_beat:
-                    self._beat()
-                    self._next_beat = now + HEARTBEAT_S
+                self._beat_if_due(now)
                 self._chores(now, CHORES_BUSY_S if read else CHORES_IDLE_S, look)
                 if self.progress is not None and now >= next_progress:
                     self.progress(self)
@@ -571,7 +569,10 @@ class HubNode:
         the final products published after would be lost. What comes meanwhile is counted
         and not taken (:meth:`_message`)."""
         self._loop.run_once(0.0)
-        now = time.monotonic()
+        self._beat_if_due(time.monotonic())
+
+    def _beat_if_due(self, now: float) -> None:
+        """Our presence, every :data:`HEARTBEAT_S` (``now`` monotonic s) once listening."""
         if self._since_s is not None and now >= self._next_beat:
             self._beat()
             self._next_beat = now + HEARTBEAT_S

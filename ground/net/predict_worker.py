@@ -29,14 +29,13 @@ import logging
 import multiprocessing
 import os
 import queue
-import signal
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 from ground.station import Update, UpdateKind
-from ground.viz.procs import sigint_ignored_by_children
+from ground.viz.procs import helper_of_the_parent, stop_signals_ignored_by_children
 
 log = logging.getLogger(__name__)
 
@@ -153,7 +152,7 @@ class PredictionWorker:
         self._proc = self._ctx.Process(target=_main, args=(self._make, self._to, self._from,
                                                            self._nice),
                                        name=self._name, daemon=True)
-        with sigint_ignored_by_children(sigterm=True):
+        with stop_signals_ignored_by_children():
             self._proc.start()
         return self
 
@@ -285,11 +284,7 @@ def _main(make: Callable[[], Any], inbox: Any, outbox: Any, nice: int) -> None:
     for the last predictions. The worker is started with both ignored already
     (:meth:`PredictionWorker.start`); ignoring them here too covers a start outside the
     main thread, where that cannot be arranged. It is killed when the hub dies."""
-    from ground.viz.procs import die_with_parent
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    die_with_parent(signal.SIGKILL)
+    helper_of_the_parent()
     with contextlib.suppress(OSError):
         os.nice(nice)
     runs: dict[int, _Run] = {}

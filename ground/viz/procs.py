@@ -1,6 +1,6 @@
 """What the live-view options and child processes need without importing rerun (0.5 s): the
-viewer's conventional ports, the parent-death signal for children, Ctrl-C kept from them,
-and their stopping."""
+viewer's conventional ports, the parent-death signal for children, the stop signals kept
+from a hub's helpers, and their stopping."""
 
 from __future__ import annotations
 
@@ -29,29 +29,43 @@ def die_with_parent(sig: int = signal.SIGTERM) -> None:
         libc.prctl(1, sig, 0, 0, 0)      # 1 = PR_SET_PDEATHSIG
 
 
+#: What a terminal's Ctrl-C (SIGINT) and a service manager's stop (SIGTERM, ``kill --
+#: -PGID``) send the whole process group: a hub's helper processes leave both to the hub.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
 @contextlib.contextmanager
-def sigint_ignored_by_children(*, sigterm: bool = False) -> Iterator[None]:
-    """Child processes started inside the block ignore SIGINT (and SIGTERM with
-    ``sigterm``: what a service manager or ``kill -- -PGID`` sends the whole process group)
-    from their first instruction.
+def stop_signals_ignored_by_children() -> Iterator[None]:
+    """Child processes started inside the block ignore :data:`STOP_SIGNALS` from their
+    first instruction.
 
     A terminal's Ctrl-C goes to the whole process group. A child that sets SIG_IGN itself
     does so only after its imports, and a Ctrl-C before then interrupts it with a
-    KeyboardInterrupt. Here SIGINT is ignored while the block runs. An ignored signal stays
-    ignored across exec, and a Python child then keeps it ignored (its KeyboardInterrupt
-    handler replaces only the default). A Ctrl-C that comes during the block itself - the
-    few milliseconds of a process start - is lost. Outside the main thread it does nothing
-    (only the main thread may set signal handlers)."""
+    KeyboardInterrupt. Here the signals are ignored while the block runs. An ignored signal
+    stays ignored across exec, and a Python child then keeps it ignored (its
+    KeyboardInterrupt handler replaces only the default). A signal that comes during the
+    block itself - the few milliseconds of a process start - is lost. Outside the main
+    thread it does nothing (only the main thread may set signal handlers)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    sigs = (signal.SIGINT, signal.SIGTERM) if sigterm else (signal.SIGINT,)
-    old = {s: signal.signal(s, signal.SIG_IGN) for s in sigs}
+    old = {s: signal.signal(s, signal.SIG_IGN) for s in STOP_SIGNALS}
     try:
         yield
     finally:
         for s, h in old.items():
             signal.signal(s, h)
+
+
+def helper_of_the_parent() -> None:
+    """In a helper process (a hub's prediction worker, its smoothing pool), first thing:
+    ignore :data:`STOP_SIGNALS` - the parent handles them and then finishes with the
+    helper's help - and die with the parent (SIGKILL: SIGTERM is ignored). It covers a
+    start outside the main thread, where :func:`stop_signals_ignored_by_children` cannot
+    be arranged."""
+    for s in STOP_SIGNALS:
+        signal.signal(s, signal.SIG_IGN)
+    die_with_parent(signal.SIGKILL)
 
 
 def terminate(proc: subprocess.Popen, timeout_s: float = 5.0) -> None:
@@ -67,5 +81,6 @@ def terminate(proc: subprocess.Popen, timeout_s: float = 5.0) -> None:
         proc.wait(5.0)
 
 
-__all__ = ["DEFAULT_VIEWER_PORT", "DEFAULT_WEB_PORT", "DEFAULT_WEB_GRPC_PORT",
-           "die_with_parent", "terminate"]
+__all__ = ["DEFAULT_VIEWER_PORT", "DEFAULT_WEB_GRPC_PORT", "DEFAULT_WEB_PORT", "STOP_SIGNALS",
+           "die_with_parent", "helper_of_the_parent", "stop_signals_ignored_by_children",
+           "terminate"]

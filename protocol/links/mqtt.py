@@ -279,9 +279,8 @@ class ClientLoop:
         self.attempts = 0
         self.last_error = ""
         self._closed = False
-        #: a connection was accepted once; the first failure to connect before was warned of
-        self._ever_ok = False
-        self._warned = False
+        #: a failure to connect is warned of once, and only before a connection was accepted
+        self._warn_failure = True
 
     def _counting(self, cb: Callable[..., None]) -> Callable[..., None]:
         def counted(*args: Any) -> None:
@@ -300,7 +299,7 @@ class ClientLoop:
         """The broker accepted the connection (call from ``on_connect``): the next reconnect
         starts from the shortest delay again."""
         self.backoff.succeeded()
-        self._ever_ok = True
+        self._warn_failure = False
 
     def run_once(self, timeout_s: float) -> int:
         """Wait, read, write, keep alive (class docstring); returns the packets read."""
@@ -313,10 +312,10 @@ class ClientLoop:
                     c.reconnect()
                 except (OSError, ssl.SSLError, ValueError) as exc:
                     self.last_error = f"cannot connect to {self.spec.url}: {exc}"
-                    if not self._ever_ok and not self._warned:
+                    if self._warn_failure:
                         # said once: a wrong address or a broker not started would
                         # otherwise look like a network with nothing to say
-                        self._warned = True
+                        self._warn_failure = False
                         log.warning("%s; retrying in the background", self.last_error)
                     else:
                         log.debug(self.last_error)

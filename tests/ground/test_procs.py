@@ -1,5 +1,5 @@
 """Child processes kept from a terminal's Ctrl-C from their first instruction
-(ground.viz.procs.sigint_ignored_by_children), as the hub starts its prediction and
+(ground.viz.procs.stop_signals_ignored_by_children), as the hub starts its prediction and
 smoothing processes."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import os
 import signal
 import time
 
-from ground.viz.procs import sigint_ignored_by_children
+from ground.viz.procs import stop_signals_ignored_by_children
 
 
 def _nap() -> None:
@@ -21,7 +21,7 @@ def _spawn_and_interrupt(ignored: bool) -> int:
     imports); its exit code."""
     p = multiprocessing.get_context("spawn").Process(target=_nap)
     if ignored:
-        with sigint_ignored_by_children():
+        with stop_signals_ignored_by_children():
             p.start()
     else:
         p.start()

@@ -70,6 +70,10 @@ def subscribed(link: MqttLink, timeout_s: float = 10.0) -> None:
     assert any(e.kind == "opened" for e in link.events)
 
 
+#: What :class:`SlowToSmooth` takes over the smoothed estimates (s).
+SLOW_SMOOTHED_S = 7.0
+
+
 class SlowToSmooth(LivePredictor):
     """The station's predictor, taking :data:`SLOW_SMOOTHED_S` over the post-flight smoothed
     estimates: a prediction worker that is seconds behind at the hub's end (a busy machine,
@@ -79,6 +83,3 @@ class SlowToSmooth(LivePredictor):
         super().observe(u)
         if u.kind == UpdateKind.SMOOTHED:
             time.sleep(SLOW_SMOOTHED_S)
-
-
-SLOW_SMOOTHED_S = 7.0
