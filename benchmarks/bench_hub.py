@@ -9,9 +9,9 @@ through its own seeded radio (``protocol.impair``: 2-5 % loss, 50-200 ms latency
 jitter), decoded and tracked by a :class:`ground.station.Station`, whose
 :class:`~ground.net.publish.StationFeed` gives the fix messages it would publish. 300
 station-streams do not fit on two cores as 300 live stations, so a load generator
-(:class:`ground.net.loadgen.Replayer`: one MQTT client per station, QoS 1) replays the
-recorded fix messages into the broker at their recorded pace, each stamped with the time it
-is sent. The hubs are ``chutewind hub`` processes (predictions on, every
+(:class:`ground.net.loadgen.Replayer`: one MQTT client per station, QoS 1, its fix
+messages framed by itself to keep its own CPU small) replays the recorded fix messages into
+the broker at their recorded pace, each stamped with the time it is sent. The hubs are ``chutewind hub`` processes (predictions on, every
 ``--predict-every-s`` of each sonde's data), started before the replay; each writes
 ``hub.json``.
 

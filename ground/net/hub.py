@@ -440,10 +440,12 @@ class HubCore:
         while self._for_predictors:
             self.predict_next()
 
-    def finish(self, sondes: Iterable[str] | None = None) -> list[str]:
+    def finish(self, sondes: Iterable[str] | None = None, *,
+               idle: Callable[[], None] | None = None) -> list[str]:
         """End of input for the owned sondes (or the ones given): a core that is not
         canonical is made again from the merged fixes in order; every core reads what is
-        left and finishes (smoothing what was released). Returns the sondes finished.
+        left and finishes (smoothing what was released), ``idle()`` called after each (the
+        node serves its connection there). Returns the sondes finished.
         Finishing them all ends the hub's share: it takes no sonde after (a hub that leaves
         later would otherwise hand it sondes that nobody finishes here)."""
         done = []
@@ -464,6 +466,8 @@ class HubCore:
             core.station.finish()
             core.finished = True
             done.append(sonde)
+            if idle is not None:
+                idle()
         self._drain_predictions()
         return done
 

@@ -544,10 +544,12 @@ class HubNode:
 
     def _finish(self) -> None:
         """Every owned sonde finished (run again in order where needed), its final products
-        written and published (after the prediction worker has read every update: while it
-        is waited for, the connection is kept alive - :meth:`_keep_connection`)."""
+        written and published (after the prediction worker has read every update). The
+        connection is kept alive throughout - between two sondes finished, while the worker
+        is waited for, between two sondes' products (:meth:`_keep_connection`): finishing
+        58 sondes took seconds in the benchmark, and a hub silent that long was dropped."""
         self._finishing = True
-        done = self.core.finish()
+        done = self.core.finish(idle=self._keep_connection)
         if self._worker is not None:
             self._feed_predictors(time.perf_counter())
             self._worker.sync(idle=self._keep_connection)
@@ -561,6 +563,7 @@ class HubNode:
             if self.opts.flight_dir is not None:
                 d = self.opts.flight_dir / sonde_file_tag(s)
                 self.result.written += [d / "fixes.csv", *self._write_files(o)]
+            self._keep_connection()
 
     def _keep_connection(self) -> None:
         """Serve the broker connection while the end's work waits (its keepalive, and our

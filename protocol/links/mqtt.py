@@ -86,13 +86,18 @@ def client_id(role: str, name: str) -> str:
 
 def new_client(spec: MqttSpec, auth: MqttAuth | None, cid: str, *,
                config: ClientConfig | None = None,
-               will: tuple[str, bytes] | None = None) -> mqtt.Client:
+               will: tuple[str, bytes] | None = None,
+               cls: type[mqtt.Client] | None = None) -> mqtt.Client:
     """A paho client for ``spec``'s broker, not yet connected (:func:`start`).
+
+    ``cls``: the client class (default paho's, or :class:`BatchedClient` for
+    ``config.batched_io``).
 
     ``will``: (topic, payload) published retained at QoS 1 by the broker when the client
     dies without disconnecting. LinkError for a CA file that cannot be read."""
     cfg = config if config is not None else ClientConfig()
-    cls = BatchedClient if cfg.batched_io else mqtt.Client
+    if cls is None:
+        cls = BatchedClient if cfg.batched_io else mqtt.Client
     c = cls(mqtt.CallbackAPIVersion.VERSION2, client_id=cid, protocol=mqtt.MQTTv5)
     # an exception in one of our callbacks is logged by paho instead of ending its thread
     c.suppress_exceptions = True

@@ -341,6 +341,28 @@ def test_the_hub_counts_malformed_and_oversized_messages_and_carries_on(broker, 
     assert not th.is_alive() and node.result.stopped_by == "interrupted"
 
 
+def run_hub_over(node: HubNode, url: str, part: list, *, speed: float) -> None:
+    """Run ``node`` in a thread, replay ``part`` into the broker once it listens, wait until
+    it has read every copy, stop it (its end: finishing the sondes) and wait for that."""
+    th = threading.Thread(target=node.run, daemon=True)
+    th.start()
+    try:
+        end = time.monotonic() + 20
+        while node._since_s is None and time.monotonic() < end:
+            time.sleep(0.02)
+        rep = Replayer(parse_mqtt(url), sorted(RADIOS), speed=speed)
+        assert rep.connect()
+        assert rep.run(part, timeout_s=20.0).acked == len(part)
+        rep.close()
+        end = time.monotonic() + 20
+        while node.core.counters["fixes_in"] < len(part) and time.monotonic() < end:
+            time.sleep(0.02)
+    finally:
+        node.request_stop()
+        th.join(60)
+    assert not th.is_alive()
+
+
 def test_a_hub_waiting_seconds_for_its_predictions_at_the_end_keeps_its_connection(
         broker, recorded, tmp_path, monkeypatch) -> None:
     """At its end a hub waits for its prediction worker (``PredictionWorker.sync``); a
@@ -357,25 +379,9 @@ def test_a_hub_waiting_seconds_for_its_predictions_at_the_end_keeps_its_connecti
                              config=PredictConfig(min_interval_s=10.0))
     node = HubNode(parse_mqtt(url), CoreSettings(ground_msl_m=0.0, make_predictor=make),
                    HubOptions(name="h", flight_dir=tmp_path))
-    th = threading.Thread(target=node.run, daemon=True)
-    th.start()
     # the first sonde released and descending, not landed: smoothed at the hub's end
     part = [r for r in recorded if r.t_s < T0_UTC_S + 45.0 and r.topic.endswith("/1/fix")]
-    try:
-        end = time.monotonic() + 20
-        while node._since_s is None and time.monotonic() < end:
-            time.sleep(0.02)
-        rep = Replayer(parse_mqtt(url), sorted(RADIOS), speed=100.0)
-        assert rep.connect()
-        assert rep.run(part, timeout_s=10.0).acked == len(part)
-        rep.close()
-        end = time.monotonic() + 10
-        while node.core.counters["fixes_in"] < len(part) and time.monotonic() < end:
-            time.sleep(0.02)
-    finally:
-        node.request_stop()
-        th.join(30)
-    assert not th.is_alive()
+    run_hub_over(node, url, part, speed=100.0)
     assert "exceeded timeout" not in broker.log_path.read_text()
     final = json.loads((tmp_path / "1" / "summary.json").read_text())
     assert final["sondes"][0]["wind"]["smoothed"]
@@ -486,3 +492,42 @@ def test_a_batched_client_gets_every_message_and_paho_s_properties(broker) -> No
     finally:
         pub.close()
         loop.close()
+
+
+def test_a_hub_finishing_its_sondes_for_seconds_keeps_its_connection(
+        broker, recorded, tmp_path, monkeypatch) -> None:
+    """At its end a hub finishes every sonde it serves (the smoother, the final products):
+    in the 100-sonde benchmark that took seconds, and Mosquitto dropped the silent hub for
+    its keepalive ('exceeded timeout') and sent its last will. Here each of the two sondes
+    takes 2.4 s to finish, together longer than the broker's 1.5 keepalives of this hub (2 s;
+    Mosquitto counts whole seconds: more than 3 s) and each shorter: the broker drops no
+    one, and both sondes' final products are written and published."""
+    import ground.net.node as node_mod
+    from ground.station import Station
+
+    monkeypatch.setattr(node_mod, "HUB_CLIENT",
+                        dataclasses.replace(node_mod.HUB_CLIENT, keepalive_s=2))
+    real_finish = Station.finish
+
+    def slow_finish(self: Station, *args: object, **kwargs: object) -> object:
+        time.sleep(2.4)
+        return real_finish(self, *args, **kwargs)
+    monkeypatch.setattr(Station, "finish", slow_finish)
+    url = f"{broker.url}/chutewind"
+    node = HubNode(parse_mqtt(url), CoreSettings(ground_msl_m=0.0),
+                   HubOptions(name="h", flight_dir=tmp_path))
+    run_hub_over(node, url, recorded, speed=200.0)
+    assert sorted(node.core.cores) == ["1", "2"]
+    assert "exceeded timeout" not in broker.log_path.read_text()
+    assert node.counters["disconnects"] <= 1          # its own at the very end
+    for sonde in ("1", "2"):
+        assert json.loads((tmp_path / sonde / "summary.json").read_text())["sondes"]
+    got: dict[str, bytes] = {}
+    watch = MqttLink(parse_mqtt(f"{url}/hub/+/profile"), config=FAST)
+    try:
+        end = time.monotonic() + 10
+        while len(got) < 2 and time.monotonic() < end:
+            got.update((ch.peer.split("/")[2], ch.data) for ch in watch.read(0.1))
+    finally:
+        watch.close()
+    assert sorted(got) == ["1", "2"]
