@@ -362,7 +362,9 @@ _KIND_BY_NAME = {k.value: k for k in Kind}
 _FIX_HEAD_RE = re.compile(
     rb'\{"v":%d,"k":"%s","seq":(0|[1-9][0-9]*),"rx_s":(-?(?:0|[1-9][0-9]*)(?:\.[0-9]+)?'
     rb'(?:[eE][+-]?[0-9]+)?),' % (VERSION, Kind.FIX.value.encode()))
-_FIX_HEAD_KEYS = (b'"v"', b'"k"', b'"seq"', b'"rx_s"')
+#: One of the head's keys again among the fields (JSON allows blanks before the colon); a
+#: string value that reads like one ("proto":"k") is not a key.
+_FIX_HEAD_KEY_AGAIN_RE = re.compile(rb'"(?:v|k|seq|rx_s)"\s*:')
 _SEQ_SPEC, _RX_SPEC = (next(fs for fs in _FIELDS[Kind.FIX] if fs.name == n)
                        for n in ("seq", "rx_s"))
 
@@ -396,9 +398,8 @@ def split_fix(payload: bytes) -> tuple[int, float, bytes] | None:
     if m is None:
         return None
     fields = bytes(payload[m.end() - 1:])
-    k_v, k_k, k_seq, k_rx = _FIX_HEAD_KEYS
-    if k_v in fields or k_k in fields or k_seq in fields or k_rx in fields:
-        return None
+    if _FIX_HEAD_KEY_AGAIN_RE.search(fields) is not None or b"\\u" in fields:
+        return None           # a head key again, or text a key could be spelled in (\u0073eq)
     try:
         seq = _checked(Kind.FIX, _SEQ_SPEC, int(m.group(1)), payload)
         rx_s = _checked(Kind.FIX, _RX_SPEC, float(m.group(2)), payload)

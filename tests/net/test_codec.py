@@ -11,7 +11,7 @@ import math
 from pathlib import Path
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from ground.ingest import AvapsStreamDecoder
@@ -96,6 +96,8 @@ def test_a_bad_payload_is_a_net_message_error_never_anything_else(data: bytes) -
 
 @settings(max_examples=40, deadline=None)
 @given(message(Kind.FIX), message(Kind.FIX))
+# found by hypothesis: a value that reads like a head key (proto "k") was taken for one
+@example(FixMessage(seq=1, rx_s=0.0, proto="k"), FixMessage(seq=1, rx_s=0.0))
 def test_a_fixs_fields_split_off_as_the_decoder_reads_them(a, b) -> None:
     """The reference is :func:`decode` itself: what ``split_fix`` reads of a message is what
     decode reads, and two messages with the same wire text of fields decode to the same
@@ -119,6 +121,8 @@ def test_a_fixs_fields_split_off_as_the_decoder_reads_them(a, b) -> None:
     b'{"v": 1, "k": "fix", "seq": 3, "rx_s": 10.0, "lat_deg": 1.0}',       # other spacing
     b'{"k":"fix","v":1,"seq":3,"rx_s":10.0,"lat_deg":1.0}',                # other order
     b'{"v":1,"k":"fix","seq":3,"rx_s":10.0,"lat_deg":1.0,"seq":4}',        # seq again
+    b'{"v":1,"k":"fix","seq":3,"rx_s":10.0,"lat_deg":1.0,"k" :"x"}',       # k again, a blank
+    b'{"v":1,"k":"fix","seq":3,"rx_s":10.0,"lat_deg":1.0,"\\u0073eq":4}',  # seq, escaped
     b'{"v":1,"k":"fix","seq":03,"rx_s":10.0,"lat_deg":1.0}',               # not JSON
     b'{"v":1,"k":"fix","seq":0,"rx_s":10.0,"lat_deg":1.0}',                # seq out of range
     b'{"v":2,"k":"fix","seq":3,"rx_s":10.0,"lat_deg":1.0}',                # another version
