@@ -107,8 +107,7 @@ class ReplayClient(BatchedClient):
         maximum; what the last connection left unacknowledged is forgotten."""
         self.receive_max = int(getattr(properties, "ReceiveMaximum", MAX_INFLIGHT))
         self.inflight.clear()
-        while self.held and len(self.inflight) < self.receive_max:
-            self._send_fix(*self.held.popleft())
+        self._send_held()
 
     def publish_fix(self, topic: bytes, payload: bytes) -> None:
         """Send (or hold, at the receive maximum) one QoS 1 message."""
@@ -159,6 +158,10 @@ class ReplayClient(BatchedClient):
         self.inflight.discard(mid)
         if self.on_publish is not None:
             self.on_publish(self, self._userdata, mid, _puback_code(code), None)
+        self._send_held()
+
+    def _send_held(self) -> None:
+        """What was held, in order, as far as the receive maximum allows."""
         while self.held and len(self.inflight) < self.receive_max:
             self._send_fix(*self.held.popleft())
 
@@ -282,11 +285,6 @@ class Replayer:
                 lp.run_once(0.01)
         return len(self._connected) == len(self.loops)
 
-    def _wait_any(self, timeout_s: float) -> None:
-        """``timeout_s`` (the next message's moment, or the pass's end), the sockets
-        unwatched: the acknowledgements are read once per pass."""
-        time.sleep(max(0.0, timeout_s))
-
     def _service(self) -> None:
         for lp in self.loops.values():
             lp.run_once(0.0)
@@ -302,22 +300,21 @@ class Replayer:
         todo = [m for m in messages if (start_s is None or m.t_s >= start_s)
                 and (stop_after_s is None or m.t_s < stop_after_s)]
         t0 = start_s if start_s is not None else (todo[0].t_s if todo else 0.0)
+        # when each message is due (monotonic s); the sockets are not watched between
+        # passes: the acknowledgements are read once per pass
+        due = [wall0 + (m.t_s - t0) / self.speed for m in todo]
         i, n = 0, len(todo)
         while i < n:
-            due = wall0 + (todo[i].t_s - t0) / self.speed
             now = time.monotonic()
-            if now < due:
-                # until the next message is due, and a tick after the last pass at least
-                self._wait_any(due - now)
+            if now < due[i]:
+                time.sleep(due[i] - now)
                 continue
-            # every message due now, then one write per client and the acknowledgements
+            # every message due now (SERVICE_EVERY at most), then one write per client and
+            # the acknowledgements
             sent_here = 0
-            while i < n and sent_here < SERVICE_EVERY:
+            while i < n and sent_here < SERVICE_EVERY and due[i] <= now:
                 m = todo[i]
-                due = wall0 + (m.t_s - t0) / self.speed
-                if due > now:
-                    break
-                st.lateness_s.append(time.monotonic() - due)
+                st.lateness_s.append(time.monotonic() - due[i])
                 topic = topics.get(m.topic)
                 if topic is None:
                     topic = topics[m.topic] = m.topic.encode()
@@ -326,10 +323,10 @@ class Replayer:
                 sent_here += 1
             st.sent += sent_here
             self._service()
-            pass_end = now + TICK_S
-            while i < n and time.monotonic() < pass_end and \
-                    wall0 + (todo[i].t_s - t0) / self.speed > time.monotonic():
-                self._wait_any(pass_end - time.monotonic())
+            # the next pass a tick after this one at the earliest, unless running late
+            rest = now + TICK_S - time.monotonic()
+            if i < n and rest > 0 and due[i] > time.monotonic():
+                time.sleep(rest)
         end = time.monotonic() + timeout_s
         while st.acked + st.refused < st.sent and time.monotonic() < end:
             for lp in self.loops.values():
