@@ -93,6 +93,7 @@ def smoothing_ready() -> bool:
 def run(args: argparse.Namespace) -> int:
     from ground.net.hub import CoreSettings
     from ground.net.node import HubNode, HubOptions
+    from ground.predict import LivePredictor
     from ground.viz.procs import helper_of_the_parent, stop_signals_ignored_by_children
     from tools.cmd_carp import live_predictor_from_args
     from tools.cmd_ground import end_on_stdin_eof, station_settings, stop_on_signals
@@ -126,7 +127,7 @@ def run(args: argparse.Namespace) -> int:
         pool.submit(smoothing_ready)    # it starts here, ignoring Ctrl-C and SIGTERM from birth
     settings = CoreSettings(sonde=kwargs["sonde"], ground_msl_m=kwargs["ground_msl_m"],
                             bin_m=kwargs["bin_m"], make_predictor=make_predictor,
-                            executor=pool)
+                            predictor_sieve=LivePredictor.sieve, executor=pool)
     opts = HubOptions(name=name, flight_dir=Path(args.flight_dir) if args.flight_dir else None,
                       units=args.units)
     node = HubNode(spec, settings, opts, auth=mqtt_auth(args, spec, default_user=name),

@@ -102,13 +102,15 @@ def owner(sonde: str, hubs: Iterable[str]) -> str | None:
 class CoreSettings:
     """The station core a hub runs per sonde: the sonde's parachute, the ground elevation,
     profile bins, the altitude unit of its products, a factory of the impact predictor
-    (``ground.predict.LivePredictor``; None: no predictions), where smoothings run, and extra
-    entries for the summaries' ``settings``."""
+    (``ground.predict.LivePredictor``; None: no predictions) and of a filter of the updates
+    it can act on (``LivePredictor.sieve``; None: every update goes to it), where smoothings
+    run, and extra entries for the summaries' ``settings``."""
 
     sonde: SondeParams = DEFAULT_SONDE
     ground_msl_m: float | None = None
     bin_m: float = 50.0
     make_predictor: Callable[[], Any] | None = None
+    predictor_sieve: Callable[[], Callable[[Update], bool]] | None = None
     executor: Executor | None = None
     settings: dict[str, Any] = field(default_factory=dict)
 
@@ -322,7 +324,13 @@ class HubCore:
         pred = s.make_predictor() if s.make_predictor is not None else None
         core = SondeCore(sonde, st, pred)
         if pred is not None:
-            st.subscribe(lambda u, core=core: self._for_predictors.append((core, u)))
+            passes = s.predictor_sieve() if s.predictor_sieve is not None else None
+            waiting = self._for_predictors
+
+            def for_predictor(u: Update) -> None:
+                if passes is None or passes(u):
+                    waiting.append((core, u))
+            st.subscribe(for_predictor)
         self.cores[sonde] = core
         self._lagging.add(sonde)
         if sonde in self._parked:

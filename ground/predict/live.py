@@ -212,6 +212,31 @@ class LivePredictor:
             s = self.sondes[sonde_id] = _Sonde(sonde_id)
         return s
 
+    @staticmethod
+    def sieve() -> Callable[[Update], bool]:
+        """A filter of a station's updates, in their order, that passes every update
+        :meth:`observe` can act on and drops the rest: the kinds it has no handler for, and a
+        sonde's fixes once its release is known (:meth:`_fix` keeps fixes only until
+        then, as :meth:`_release` sets it). Fed the sieved updates, a predictor makes the
+        very predictions it makes of them all (tested) - for a proxy that sends the updates
+        to another process (``ground.net.predict_worker``)."""
+        released: set[str] = set()
+        kinds = frozenset((UpdateKind.FIX, UpdateKind.RELEASE, UpdateKind.ESTIMATE,
+                           UpdateKind.LANDING, UpdateKind.SMOOTHED))
+
+        def passes(u: Update) -> bool:
+            if u.kind is UpdateKind.FIX:
+                return u.sonde not in released
+            if u.kind is UpdateKind.RELEASE:
+                t = u.t_s if u.moment is None else u.moment.t_s
+                if t is None:
+                    released.discard(u.sonde)
+                else:
+                    released.add(u.sonde)
+            return u.kind in kinds
+
+        return passes
+
     def observe(self, u: Update) -> None:
         """The station observer (``station.subscribe(live.observe)``): takes every
         :class:`ground.station.Update`; acts on fixes, releases, estimates, landings and the

@@ -124,6 +124,9 @@ def new_client(spec: MqttSpec, auth: MqttAuth | None, cid: str, *,
 
 #: Bytes a :class:`BatchedClient` asks the socket for at once (a few hundred messages).
 RECV_BYTES = 65_536
+#: MQTT control packet types (MQTT 5 section 2.1.2), in the high nibble of the first byte.
+_PUBLISH = 0x30
+_PUBACK = 0x40
 #: Packets read between two writes of what they made (a :class:`BatchedClient`'s QoS 1
 #: acknowledgements): well within the broker's window of unacknowledged messages per client
 #: (``max_inflight_messages`` 100, tools/broker.py), so the broker never waits for them.
@@ -163,12 +166,18 @@ class BatchedClient(mqtt.Client):
     woken broker takes the processor. Here the socket is read :data:`RECV_BYTES` at a time
     and paho parses from that block; what paho writes is held and sent by :meth:`flush`,
     which :class:`ClientLoop` calls after every :data:`FLUSH_EVERY` packets read and at the
-    end of each pass - so the acknowledgements of a batch leave in one write. Nothing else
-    changes: the same packets, in the same order, and what paho resends after a reconnect
-    (held bytes of a broken connection are dropped with it, as the kernel's would be).
-    A received packet's MQTT 5 properties are made as :class:`_LeanProperties`. It
-    overrides paho's socket primitives ``_sock_recv``, ``_sock_send`` and ``_sock_close``
-    and wraps ``_packet_handle`` (paho-mqtt 2.x; tests/net run it against Mosquitto)."""
+    end of each pass - so the acknowledgements of a batch leave in one write. A PUBLISH
+    at QoS 0 or 1 without properties that lies whole in the block is read here
+    (:meth:`_take_publish`: the message to ``on_message``, its PUBACK, as paho's
+    ``_handle_publish`` does, without paho's packet bookkeeping - paho's work around each
+    message was 29 % of a hub's busy time in the 100-sonde benchmark, by py-spy); paho
+    reads every other packet. Nothing else changes: the same messages and packets, in the same order
+    (a property test against paho's own reader, tests/net/test_batched_client.py), and
+    what paho resends after a reconnect (held bytes of a broken connection are dropped
+    with it, as the kernel's would be). A received packet's MQTT 5 properties are made as
+    :class:`_LeanProperties`. It overrides paho's socket primitives ``_sock_recv``,
+    ``_sock_send`` and ``_sock_close`` and its ``_packet_read``, and wraps
+    ``_packet_handle`` (paho-mqtt 2.x; tests/net run it against Mosquitto)."""
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
@@ -189,6 +198,106 @@ class BatchedClient(mqtt.Client):
     def buffered(self) -> int:
         """Bytes read from the socket that paho has yet to parse."""
         return len(self._rbuf) - self._rpos
+
+    def _packet_read(self) -> mqtt.MQTTErrorCode:
+        if self._in_packet["command"] == 0 and self._take_publish():
+            return mqtt.MQTTErrorCode.MQTT_ERR_SUCCESS
+        return super()._packet_read()
+
+    def _take_publish(self) -> bool:
+        """Take one PUBLISH already whole in the read block, as paho's ``_handle_publish``
+        would (the message to ``on_message``, then its PUBACK at QoS 1), without paho's
+        packet bookkeeping; False, having taken nothing, for anything else - another
+        packet, one not yet whole, QoS 2, a PUBLISH with properties, one paho would refuse
+        as malformed (an empty topic, packet id 0, a topic that is not UTF-8, lengths that
+        do not fit), a client with manual acknowledgements or paho's logging on: paho
+        reads those itself. MQTT 5 sections 3.3 (PUBLISH) and 3.4 (PUBACK: Remaining
+        Length 2, the reason code Success omitted - the packet paho sends). The message is
+        paho's ``MQTTMessage`` without the ``info`` of an outgoing one (None here); with
+        only ``on_message`` set it is called as paho calls it (under paho's callback lock,
+        its exceptions raised), with callbacks per topic filter paho dispatches."""
+        if self._rpos >= len(self._rbuf) and not self._fill():
+            return False
+        buf, i = self._rbuf, self._rpos
+        size = len(buf)
+        if i + 4 > size or buf[i] & 0xF0 != _PUBLISH or self._manual_ack \
+                or self._logger is not None or self.on_log is not None:
+            return False
+        flags = buf[i]
+        qos = (flags >> 1) & 3
+        if qos > 1:
+            return False
+        # the remaining length, a variable byte integer of 1-4 bytes
+        n, mult, j = 0, 1, i + 1
+        while True:
+            if j >= size or j > i + 4:
+                return False
+            b = buf[j]
+            n += (b & 0x7F) * mult
+            mult <<= 7
+            j += 1
+            if not b & 0x80:
+                break
+        end = j + n
+        if end > size or n < 2:
+            return False
+        tlen = (buf[j] << 8) | buf[j + 1]
+        j += 2
+        topic = buf[j:j + tlen]
+        j += tlen
+        mid = 0
+        if qos:
+            if j + 2 > end:
+                return False
+            mid = (buf[j] << 8) | buf[j + 1]
+            j += 2
+        v5 = self._protocol == mqtt.MQTTv5
+        if v5:
+            if j >= end or buf[j] != 0:
+                return False           # properties (or no room for their length)
+            j += 1
+        if not tlen or (qos and not mid) or j > end:
+            return False
+        try:
+            topic.decode("utf-8")
+        except UnicodeDecodeError:
+            return False
+        self._rpos = end
+        now = mqtt.time_func()
+        self._last_bytes_received = now
+        msg = mqtt.MQTTMessage.__new__(mqtt.MQTTMessage)
+        msg.timestamp = now
+        msg.state = mqtt.mqtt_ms_invalid
+        msg.dup = bool(flags & 0x08)
+        msg.mid = mid
+        msg._topic = topic
+        msg.payload = buf[j:end]
+        msg.qos = qos
+        msg.retain = bool(flags & 0x01)
+        msg.info = None                 # received: nothing of ours to track
+        msg.properties = _LeanProperties(PacketTypes.PUBLISH) if v5 else None
+        cb = self.on_message
+        if cb is None or self.suppress_exceptions or self._on_message_filtered._root._children:
+            self._handle_on_message(msg)           # callbacks per topic filter: paho's
+        else:
+            with self._in_callback_mutex:          # what paho's does for on_message alone
+                cb(self, self._userdata, msg)
+        if qos:
+            self._wbuf += bytes((_PUBACK, 2, mid >> 8, mid & 0xFF))
+            self._last_msg_out = now
+        return True
+
+    def _fill(self) -> bool:
+        """A new read block from the socket, if it has one now (errors and the end of the
+        connection are left for paho's own read to find)."""
+        try:
+            data = super()._sock_recv(RECV_BYTES)
+        except OSError:
+            return False
+        if not data:
+            return False
+        self._rbuf, self._rpos = data, 0
+        return True
 
     def _sock_recv(self, bufsize: int) -> bytes:
         if self._rpos >= len(self._rbuf):

@@ -390,3 +390,38 @@ def test_without_ground_elevation_no_predictions_and_a_warning() -> None:
     assert doc["sondes"][0]["predicted_impacts"] == []
     assert any("ground elevation is unknown" in w for w in doc["warnings"])
     assert live.counters["no_ground"] > 0
+
+
+def test_a_predictor_fed_the_sieved_updates_predicts_the_same() -> None:
+    """:meth:`LivePredictor.sieve` (what a hub sends its prediction process): a predictor fed
+    only the updates it passes makes the very predictions - sonde, payload, CARP - of one fed
+    them all (the reference), while about half of the updates (a fix and an estimate per
+    epoch; the fixes after the release) never go."""
+    flight = fly(PLAN, WIND, rng=np.random.default_rng(3))
+    carp = CarpPlan(Target(35.1, -78.97, GROUND), Approach(70.0, 130.0, 2000.0), C9,
+                    members=100)
+    st = Station(ground_msl_m=GROUND)
+    lives, seen = [], []
+    for _ in range(2):
+        live = LivePredictor(st.sonde, ground_msl_m=GROUND, carp=carp, config=PERSIST,
+                             payload=PayloadPlan(C9, delay_s=20.0))
+        out: list = []
+        live.subscribe(out.append)
+        lives.append(live)
+        seen.append(out)
+    everything, sieve, passed = [], LivePredictor.sieve(), []
+    st.subscribe(everything.append)
+    st.subscribe(lives[0].observe)
+    st.subscribe(lambda u: sieve(u) and (passed.append(u), lives[1].observe(u)))
+    for c in nmea_chunks(flight):
+        st.feed(c)
+    st.finish()
+    assert len(seen[0]) > 50 and {u.kind for u in seen[0]} >= {"sonde_impact", "payload_impact",
+                                                                "carp"}
+    assert [repr(u) for u in seen[1]] == [repr(u) for u in seen[0]]
+    assert lives[1].counters == lives[0].counters
+    assert json.dumps(lives[1].apply_to_summary(build_summary(st)), sort_keys=True) == \
+        json.dumps(lives[0].apply_to_summary(build_summary(st)), sort_keys=True)
+    assert 0.4 < len(passed) / len(everything) < 0.6
+    kinds = {u.kind for u in passed}
+    assert kinds == {"fix", "release", "estimate", "landing", "smoothed"}

@@ -14,45 +14,7 @@ from hypothesis import strategies as st
 from ground.net.loadgen import ReplayClient, Replayer, publish_packet
 from protocol.links.mqtt import MqttLink
 from protocol.links.spec import parse_mqtt
-from tests.support.net import FAST, RADIOS, subscribed
-
-
-class _Capture:
-    """A connected socket that keeps what is sent and serves what it is given to read."""
-
-    def __init__(self, data: bytes = b"") -> None:
-        self.sent = bytearray()
-        self.data, self.pos = data, 0
-
-    def send(self, b: bytes) -> int:
-        self.sent += b
-        return len(b)
-
-    def recv(self, n: int) -> bytes:
-        out = self.data[self.pos:self.pos + n]
-        self.pos += len(out)
-        if not out:
-            raise BlockingIOError
-        return out
-
-    def pending(self) -> int:
-        return 0
-
-    def fileno(self) -> int:
-        return -1
-
-    def close(self) -> None:
-        pass
-
-    def setblocking(self, flag: bool) -> None:
-        pass
-
-
-def _connected(client: mqtt.Client, sock: _Capture) -> mqtt.Client:
-    client._sock = sock                          # paho's state of a live connection
-    client._state = mqtt._ConnectionState.MQTT_CS_CONNECTED
-    return client
-
+from tests.support.net import FAST, RADIOS, Capture, connected, subscribed
 
 topics = st.text(st.characters(min_codepoint=33, max_codepoint=0x2FFF,
                                blacklist_characters="#+\x00"), min_size=1, max_size=300)
@@ -69,15 +31,15 @@ def test_a_fix_message_is_the_packet_paho_makes_and_paho_reads_it_back(
     one to three bytes (16,383 is the largest of two) - and paho's reader gives back the
     topic, payload, QoS, identifier and no properties."""
     ours = publish_packet(topic.encode(), mid, payload)
-    sock = _Capture()
-    paho = _connected(mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, protocol=mqtt.MQTTv5),
+    sock = Capture()
+    paho = connected(mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, protocol=mqtt.MQTTv5),
                       sock)
     paho._last_mid = mid - 1
     assert paho.publish(topic, payload, qos=1).mid == mid
     assert bytes(sock.sent) == ours
     got: list[mqtt.MQTTMessage] = []
-    reader = _connected(mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, protocol=mqtt.MQTTv5),
-                        _Capture(ours))
+    reader = connected(mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, protocol=mqtt.MQTTv5),
+                        Capture(ours))
     reader.on_message = lambda c, u, m: got.append(m)
     reader.loop_read()
     (m,) = got
@@ -89,8 +51,8 @@ def test_our_acknowledgements_call_on_publish_and_paho_keeps_its_own() -> None:
     """PUBACKs read as paho would report them: ours (a success, and 0x10 'no matching
     subscribers', MQTT 5 table 3-4) to ``on_publish`` with their reason code and out of the
     window; one for a message paho sent itself (a presence) is paho's to report."""
-    sock = _Capture()
-    c = _connected(ReplayClient(mqtt.CallbackAPIVersion.VERSION2, protocol=mqtt.MQTTv5), sock)
+    sock = Capture()
+    c = connected(ReplayClient(mqtt.CallbackAPIVersion.VERSION2, protocol=mqtt.MQTTv5), sock)
     seen: list[tuple[int, str]] = []
     c.on_publish = lambda cl, u, mid, rc, p: seen.append((mid, str(rc)))
     c.publish_fix(b"t/a", b"1")

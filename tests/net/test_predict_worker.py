@@ -23,10 +23,12 @@ MAKE = functools.partial(LivePredictor, DEFAULT_SONDE, ground_msl_m=0.0,
                          config=PredictConfig(min_interval_s=10.0))
 
 
-def run_core(msgs, make, worker: PredictionWorker | None = None) -> HubCore:
+def run_core(msgs, make, worker: PredictionWorker | None = None, sieve=None) -> HubCore:
     """A hub core fed ``msgs``; its predictors' updates handed over after every message
-    (to the worker: flushed every 25 messages, its states taken as they come)."""
-    core = HubCore("solo", "chutewind", CoreSettings(ground_msl_m=0.0, make_predictor=make))
+    (to the worker: flushed every 25 messages, its states taken as they come), all of them
+    or those ``sieve`` passes (``CoreSettings.predictor_sieve``)."""
+    core = HubCore("solo", "chutewind", CoreSettings(ground_msl_m=0.0, make_predictor=make,
+                                                     predictor_sieve=sieve))
     core.set_listening(T0_UTC_S - 100.0)
     for i, (topic, payload) in enumerate(msgs):
         core.receive(topic, payload)
@@ -49,12 +51,15 @@ def products(core: HubCore) -> dict[str, tuple[str, str]]:
 
 
 def test_predictions_in_a_worker_process_end_equal_to_in_process_ones(recorded) -> None:
+    """The reference: predictors in the core's own process fed every update; the worker's
+    are fed the updates :meth:`LivePredictor.sieve` passes (as the hub's are), in a shuffled
+    order of receptions."""
     reference = run_core(messages(recorded), MAKE)
     shuffled = messages(recorded)
     random.Random(7).shuffle(shuffled)
     w = PredictionWorker(MAKE).start()
     try:
-        got = run_core(shuffled, w.new_predictor, w)
+        got = run_core(shuffled, w.new_predictor, w, sieve=LivePredictor.sieve)
         # the worker runs below the hub's priority
         assert os.getpriority(os.PRIO_PROCESS, w._proc.pid) == min(
             os.getpriority(os.PRIO_PROCESS, 0) + WORKER_NICE, 19)

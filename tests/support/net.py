@@ -6,6 +6,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import paho.mqtt.client as mqtt
 
 from ground.net.loadgen import Recorded
 from ground.predict import LivePredictor
@@ -57,6 +58,49 @@ def messages(recs: list[Recorded], prefix: str = "chutewind") -> list[tuple[str,
         topic = r.topic if prefix == "chutewind" else prefix + r.topic[len("chutewind"):]
         out.append((topic, r.payload(r.t_s)))
     return out
+
+
+class Capture:
+    """A connected socket that keeps what is sent and serves what it is given to read, at
+    most ``segment`` bytes per ``recv`` (None: as much as asked), as TCP may split it."""
+
+    def __init__(self, data: bytes = b"", segment: int | None = None) -> None:
+        self.sent = bytearray()
+        self.data, self.pos = data, 0
+        self.segment = segment
+
+    def send(self, b: bytes) -> int:
+        self.sent += b
+        return len(b)
+
+    def recv(self, n: int) -> bytes:
+        if self.segment is not None:
+            n = min(n, self.segment)
+        out = self.data[self.pos:self.pos + n]
+        self.pos += len(out)
+        if not out:
+            raise BlockingIOError
+        return out
+
+    def pending(self) -> int:
+        return 0
+
+    def fileno(self) -> int:
+        return -1
+
+    def close(self) -> None:
+        pass
+
+    def setblocking(self, flag: bool) -> None:
+        pass
+
+
+def connected(client: mqtt.Client, sock: Capture) -> mqtt.Client:
+    """``client`` as paho holds a live connection, on ``sock``."""
+    client._sock = sock                          # paho's state of a live connection
+    client._state = mqtt._ConnectionState.MQTT_CS_CONNECTED
+    return client
+
 
 
 FAST = ClientConfig(reconnect_min_s=0.1, reconnect_max_s=0.5)
