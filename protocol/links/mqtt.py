@@ -214,8 +214,9 @@ class BatchedClient(mqtt.Client):
         reads those itself. MQTT 5 sections 3.3 (PUBLISH) and 3.4 (PUBACK: Remaining
         Length 2, the reason code Success omitted - the packet paho sends). The message is
         paho's ``MQTTMessage`` without the ``info`` of an outgoing one (None here); with
-        only ``on_message`` set it is called as paho calls it (under paho's callback lock,
-        its exceptions raised), with callbacks per topic filter paho dispatches."""
+        only ``on_message`` set it is called as paho calls it (under paho's callback lock;
+        an exception raised, or only logged with ``suppress_exceptions``), with callbacks
+        per topic filter paho dispatches."""
         if self._rpos >= len(self._rbuf) and not self._fill():
             return False
         buf, i = self._rbuf, self._rpos
@@ -277,11 +278,17 @@ class BatchedClient(mqtt.Client):
         msg.info = None                 # received: nothing of ours to track
         msg.properties = _LeanProperties(PacketTypes.PUBLISH) if v5 else None
         cb = self.on_message
-        if cb is None or self.suppress_exceptions or self._on_message_filtered._root._children:
+        if cb is None or self._on_message_filtered._root._children:
             self._handle_on_message(msg)           # callbacks per topic filter: paho's
         else:
             with self._in_callback_mutex:          # what paho's does for on_message alone
-                cb(self, self._userdata, msg)
+                try:
+                    cb(self, self._userdata, msg)
+                except Exception as err:
+                    self._easy_log(mqtt.MQTT_LOG_ERR, "Caught exception in on_message: %s",
+                                   err)
+                    if not self.suppress_exceptions:
+                        raise
         if qos:
             self._wbuf += bytes((_PUBACK, 2, mid >> 8, mid & 0xFF))
             self._last_msg_out = now
@@ -381,11 +388,13 @@ class ClientLoop:
         # every packet read comes through one of these callbacks: counting them tells
         # whether a read found a packet (paho's loop_read says success either way)
         self.packets = 0
+        #: exceptions raised by the callbacks (each logged with its traceback)
+        self.callback_errors = 0
         for name in ("on_connect", "on_message", "on_publish", "on_subscribe",
                      "on_unsubscribe", "on_disconnect"):
             cb = getattr(client, name)
             if cb is not None:
-                setattr(client, name, self._counting(cb))
+                setattr(client, name, self._counting(cb, name))
         self._wake_r, self._wake_w = os.pipe()
         os.set_blocking(self._wake_r, False)
         os.set_blocking(self._wake_w, False)
@@ -396,10 +405,17 @@ class ClientLoop:
         #: a failure to connect is warned of once, and only before a connection was accepted
         self._warn_failure = True
 
-    def _counting(self, cb: Callable[..., None]) -> Callable[..., None]:
+    def _counting(self, cb: Callable[..., None], name: str) -> Callable[..., None]:
         def counted(*args: Any) -> None:
             self.packets += 1
-            cb(*args)
+            try:
+                cb(*args)
+            except Exception:
+                # paho then swallows it (suppress_exceptions, new_client) and logs it only
+                # to a logger of its own: said here, and counted
+                self.callback_errors += 1
+                log.exception("%s: error in %s", self.spec.url, name)
+                raise
         return counted
 
     def wake(self) -> None:

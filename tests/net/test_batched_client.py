@@ -3,6 +3,7 @@ messages and the same acknowledgements as paho's own reader, whatever the stream
 
 from __future__ import annotations
 
+import logging
 from typing import Any
 
 import paho.mqtt.client as mqtt
@@ -12,7 +13,8 @@ from hypothesis import strategies as st
 from paho.mqtt.packettypes import PacketTypes
 from paho.mqtt.properties import Properties
 
-from protocol.links.mqtt import BatchedClient
+from protocol.links.mqtt import BatchedClient, ClientConfig, ClientLoop, new_client
+from protocol.links.spec import parse_mqtt
 from tests.support.net import Capture, connected
 
 topics = st.text(st.characters(min_codepoint=33, max_codepoint=0x2FFF,
@@ -161,3 +163,34 @@ def test_callbacks_per_topic_filter_and_swallowed_exceptions_stay_paho_s() -> No
         else:
             with pytest.raises(RuntimeError, match="xy"):
                 c.loop_read()
+
+
+def test_an_error_in_a_callback_is_logged_and_counted_not_lost(caplog) -> None:
+    """paho swallows a callback's exception under ``suppress_exceptions`` (as every client
+    of ``new_client`` is set) and logs it only to a logger of its own, none by default: the
+    loop logs it with its traceback and counts it, and the next message is still read."""
+    spec = parse_mqtt("mqtt://127.0.0.1:1/t")
+    c = new_client(spec, None, "test-errors", config=ClientConfig(batched_io=True))
+    assert isinstance(c, BatchedClient) and c.suppress_exceptions
+    seen: list[bytes] = []
+
+    def on_message(cl: Any, u: Any, m: Any) -> None:
+        if m.payload == b"bad":
+            raise ValueError("a bug in the application")
+        seen.append(m.payload)
+    c.on_message = on_message
+    loop = ClientLoop(c, spec)
+    try:
+        bad = bytes((0x32, 9, 0, 1)) + b"a" + bytes((0, 7, 0)) + b"bad"
+        good = bytes((0x32, 10, 0, 1)) + b"a" + bytes((0, 8, 0)) + b"good"
+        connected(c, Capture(bad + good))
+        with caplog.at_level(logging.ERROR, logger="protocol.links"):
+            for _ in range(2):
+                assert c.loop_read() == mqtt.MQTTErrorCode.MQTT_ERR_SUCCESS
+        assert seen == [b"good"] and loop.callback_errors == 1
+        assert "error in on_message" in caplog.text and "a bug in the application" in caplog.text
+        c.flush()
+        assert c._sock.sent == bytes((0x40, 2, 0, 7, 0x40, 2, 0, 8))   # both acknowledged
+    finally:
+        c._sock = None
+        loop.close()
