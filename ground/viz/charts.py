@@ -329,7 +329,8 @@ def hodograph_ends(alt_msl_m: Sequence[float], xy: NDArray[np.float64],
         return [], []
     i, j = int(np.argmin(a)), int(np.argmax(a))
     pts = [(float(xy[i, 0]), float(xy[i, 1])), (float(xy[j, 0]), float(xy[j, 1]))]
-    lo, hi = a[i] / 1000.0, a[j] / 1000.0
+    # rounded as printed, then + 0.0: a level a few metres below sea level reads 0.0, not -0.0
+    lo, hi = round(a[i] / 1000.0, 1) + 0.0, round(a[j] / 1000.0, 1) + 0.0
     if math.hypot(pts[0][0] - pts[1][0], pts[0][1] - pts[1][1]) < min_spacing:
         return pts[1:], [f"{lo:.1f}-{hi:.1f} km (all levels here)"]
     return pts, [f"bottom {lo:.1f} km", f"top {hi:.1f} km"]

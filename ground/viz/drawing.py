@@ -318,7 +318,8 @@ class Drawing:
     def _draw_world_axes(self, ctx: Ctx) -> None:
         """A labelled scale at the north-west corner of the scene (left, behind the flight
         as the 3-D eye sees it from the south-west): arrows east and north along the ground,
-        each a round number of km, and a height axis ticked every km."""
+        each a round number of km (said at the corner), and a height axis ticked every km or
+        few at the north arrow's tip."""
         if self.world_lo is None or self.world_hi is None:
             return
         lo, hi = self.world_lo, self.world_hi
@@ -327,19 +328,24 @@ class Drawing:
         up = max(1000.0, math.ceil(max(hi[2], 0.0) / 1000.0) * 1000.0)
         x0, y0 = float(lo[0]), float(hi[1])
         grey = style.rgb(style.AXIS_COLOR)
+        # the height axis stands at the north arrow's tip, away from the flight: at the
+        # corner its labels met the north arrow's label in the eye's view
+        yz = y0 + length
         self._log(ctx, style.WORLD_AXES,
-                  rr.LineStrips3D([[[x0, y0, 0.0], [x0, y0, up]]],
+                  rr.LineStrips3D([[[x0, yz, 0.0], [x0, yz, up]]],
                                   radii=rr.Radius.ui_points(1.0), colors=grey))
         self._log(ctx, f"{style.WORLD_AXES}/ground",
                   rr.Arrows3D(origins=[[x0, y0, 0.0], [x0, y0, 0.0]],
                               vectors=[[length, 0.0, 0.0], [0.0, length, 0.0]],
                               radii=rr.Radius.ui_points(1.0), colors=grey))
         ref = "AGL" if self.ground_msl_m is not None else "MSL"
-        pts = [(x0 + length, y0, 0.0), (x0, y0 + length, 0.0)]
-        labels = [f"east {length_label(length)}", f"north {length_label(length)}"]
-        step_km = 1 if up <= 8000.0 else 2 if up <= 16000.0 else 5    # a dozen labels at most
+        # the tips say only which way (short: in a tall scene the two meet), the corner how far
+        pts = [(x0 + length, y0, 0.0), (x0, y0 + length, 0.0), (x0, y0, 0.0)]
+        labels = ["east", "north", f"arrows {length_label(length)}"]
+        # at most five or six labels up the axis: more stack into one another
+        step_km = 1 if up <= 5000.0 else 2 if up <= 12000.0 else 5
         for k in range(step_km, int(up // 1000.0) + 1, step_km):
-            pts.append((x0, y0, 1000.0 * k))
+            pts.append((x0, yz, 1000.0 * k))
             labels.append(f"{k} km {ref}")
         self._log(ctx, f"{style.WORLD_AXES}/labels",
                   rr.Points3D(pts, labels=labels, radii=rr.Radius.ui_points(2.0),

@@ -472,9 +472,12 @@ class RerunLogger(Drawing, Profiles, Planning, Tracks):
             color = style.rgb(style.RELEASE_COLOR if u.kind == "release"
                               else style.LANDING_COLOR)
             xyz = self.enu(m.lat_deg, m.lon_deg, alt)
+            # the landing unlabelled (green, as the map key says): the sonde's own label is
+            # there, and the two were printed over each other
+            rel = u.kind == "release"
             self._log(ctx, style.world(s.id, u.kind),
                       rr.Points3D(xyz, radii=rr.Radius.ui_points(6.0), colors=color,
-                                  labels=[u.kind], show_labels=True))
+                                  labels=[u.kind] if rel else None, show_labels=rel))
             # the landing larger than the predictions' dot and halo: a green ring around them
             self._log(ctx, style.geo(s.id, u.kind),
                       rr.GeoPoints(lat_lon=[[m.lat_deg, m.lon_deg]],

@@ -74,18 +74,21 @@ DIRECTION_UNIT_DEG = 20.0
 #: high: a perceptually ordered ramp (matplotlib's viridis at 0, 0.25, 0.5, 0.75, 1).
 _RAMP = np.array([[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]],
                  dtype=float)
-#: Altitude (m above the colour base) that gets the top colour: 8 km, or for a flight that
-#: starts higher (a dropsonde from 14 km) the even km above its first fix
-#: (:func:`color_top_m`).
+#: Altitude (m above the colour base) that gets the top colour until a flight's first fix
+#: sets it (:func:`color_top_m`: the even km above that fix, at least
+#: :data:`COLOR_TOP_MIN_M`).
 COLOR_TOP_M = 8000.0
+COLOR_TOP_MIN_M = 2000.0
 
 
 def color_top_m(first_height_m: float) -> float:
     """The top of the height ramp for a flight whose first fix is ``first_height_m`` above
-    the colour base: COLOR_TOP_M, or the next multiple of 2 km above a higher start."""
-    if not np.isfinite(first_height_m) or first_height_m <= COLOR_TOP_M:
+    the colour base: the next multiple of 2 km above it, at least COLOR_TOP_MIN_M (a
+    10,000 ft release: 4 km; a dropsonde from 14.5 km: 16 km), so that the flight spans
+    most of the ramp; COLOR_TOP_M without a finite height."""
+    if not np.isfinite(first_height_m):
         return COLOR_TOP_M
-    return float(np.ceil(first_height_m / 2000.0) * 2000.0)
+    return float(max(COLOR_TOP_MIN_M, np.ceil(first_height_m / 2000.0) * 2000.0))
 
 LIVE_COLOR = (255, 140, 0)          # live estimates: orange
 SIGMA_COLOR = (255, 200, 120)       # their +-1 sigma
@@ -183,8 +186,7 @@ SERIES_VIEWS: tuple[SeriesView, ...] = (
     SeriesView("wind_from", "wind from (deg): orange live, pale +-1 sigma, blue smoothed"),
     SeriesView("impact", "predicted landing: CEP90 (m)", "first"),
     SeriesView("impact", "predicted landing: time to impact (s)", "second"),
-    SeriesView("link", "link: fixes, rejected fixes, damaged frames, no-fix epochs (counts)",
-               "counts"),
+    SeriesView("link", "link (counts): fixes, rejected, damaged frames, no-fix", "counts"),
     SeriesView("link", "link: gap between fixes (s)", "gap"),
 )
 

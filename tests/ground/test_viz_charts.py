@@ -127,6 +127,10 @@ def test_hodograph_labels_do_not_stack_in_a_steady_wind() -> None:
     ends, names = charts.hodograph_ends(alt, xy2, min_spacing=1.5)
     assert names == ["bottom 0.1 km", "top 3.1 km"]
     assert charts.km_labels(alt, xy2, min_spacing=1.5)[1] == ["1 km", "2 km"]
+    # a profile down to a few metres below sea level (a sonde landed in the sea, its GPS
+    # altitude -12 m) reads 0.0 km, not -0.0; one below -50 m is negative
+    assert charts.hodograph_ends(alt - 137.0, xy2)[1] == ["bottom 0.0 km", "top 2.9 km"]
+    assert charts.hodograph_ends(alt - 200.0, xy2)[1] == ["bottom -0.1 km", "top 2.9 km"]
 
 
 def test_hodograph_segments_are_coloured_by_their_mean_height() -> None:
@@ -171,10 +175,13 @@ def test_long_sonde_ids_are_cut_and_hashed() -> None:
     assert pa.startswith("x" * 55 + "-")
 
 
-def test_the_height_ramp_spans_a_flight_that_starts_higher() -> None:
-    """8 km, or the even km above a higher first fix (a dropsonde from 14.5 km: 16 km), so a
-    high flight is not all one colour."""
-    assert style.color_top_m(3050.0) == style.COLOR_TOP_M
+def test_the_height_ramp_spans_the_flight() -> None:
+    """The even km above the first fix, at least 2 km (a 10,000 ft release: 4 km; the
+    25,000 ft g12_25k: 8 km; a dropsonde from 14.5 km: 16 km), so that neither a low flight
+    nor a high one is all one colour."""
+    assert style.color_top_m(3050.0) == 4000.0
+    assert style.color_top_m(7620.0) == 8000.0
+    assert style.color_top_m(300.0) == 2000.0
     assert style.color_top_m(14488.0) == 16000.0
     assert style.color_top_m(float("nan")) == style.COLOR_TOP_M
     c = style.altitude_colors(np.array([0.0, 8000.0, 16000.0]), 0.0, 16000.0)

@@ -568,3 +568,23 @@ def test_events_before_the_first_utc_wait_for_it(tmp_path) -> None:
                               rb.column("TextLog:text").to_pylist(), strict=True)]
     t_heard = next(t for t, txt in rows if "heard" in txt)
     assert t_heard == pytest.approx(seen.kind("fix")[0].time_utc_s)
+
+
+def test_the_3d_scale_keeps_its_labels_apart_and_the_landing_leaves_the_sonde_s(
+        recorded) -> None:
+    """What a person saw in the 3-D view (screenshots of the shipped flights): the height
+    labels stood at the corner where the north arrow's label met them in the eye's view,
+    and the landing's label was printed over the sonde's. Now the arrows' tips say only
+    which way, the corner how far, the height axis stands at the north tip (at most six
+    labels) and the landing point has no label (the map key names green)."""
+    data = recorded["data"]
+    labels = column(data["/world/axes/labels"], "Points3D:labels")[-1]
+    pos = np.array(column(data["/world/axes/labels"], "Points3D:positions")[-1])
+    assert labels[:3] == ["east", "north", "arrows 1 km"]       # a 1500 m drop: 1 km arrows
+    heights = labels[3:]
+    assert heights and len(heights) <= 6 and all(h.endswith(" km AGL") for h in heights)
+    north_tip = pos[1]
+    assert np.allclose(pos[3:, :2], north_tip[:2]) and (pos[3:, 2] >= 1000.0).all()
+    assert not any(column(data["/world/sonde/1/landing"], "Points3D:labels"))
+    assert column(data["/world/sonde/1/landing"], "Points3D:show_labels") == [[False]]
+    assert column(data["/world/sonde/1/release"], "Points3D:labels") == [["release"]]
