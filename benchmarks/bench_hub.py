@@ -19,7 +19,8 @@ Figures, per run (2 hubs, then 1 hub, the same receptions):
 
 - latency: from a fix's sending (its ``rx_s``: the station's reception) to the end of its
   processing in the hub, for fixes that made a merged wind estimate (p50/p99/max, all hubs;
-  target p99 <= 50 ms);
+  target p99 <= 50 ms), and apart for the first seconds of estimates - the releases, each
+  sonde's wind filter starting - and the rest (``latency_by_phase``);
 - no fix lost at QoS 1: the replay's messages acknowledged by the broker, every hub's copies
   received, and the unique fixes merged by the owning hubs against the unique fixes sent;
 - CPU per hub: its process time over the run's wall time (share of one core), its process
@@ -229,6 +230,7 @@ def run(messages: list[Recorded], n_hubs: int, folder: Path, predict_every_s: fl
                          "sondes_owned": len(owned), "fixes_merged": fixes_here,
                          "fixes_per_s": round(fixes_here / max(st.wall_s, 1e-9), 1),
                          "latency": rec["latency"],
+                         "latency_by_phase": rec.get("latency_by_phase"),
                          "latency_to_arrival": rec["latency_to_arrival"],
                          "takeovers": rec["takeovers"],
                          "disconnects": rec["connection"].get("disconnects", 0),
@@ -317,6 +319,12 @@ def main() -> int:
                               f"{h['live_cpu_us_per_copy']:.0f} before the finish)"
                               for h in res["per_hub"])
                   + f"; replay lateness p99 {res['replay']['lateness']['p99_ms']} ms", flush=True)
+            first_s = res["per_hub"][0]["latency_by_phase"]["first_s"]
+            print(f"  latency p99 in the first {first_s:g} s of merged estimates (the releases) "
+                  "/ after: " + ", ".join(
+                      f"{h['hub']} {h['latency_by_phase']['first']['p99_ms']}/"
+                      f"{h['latency_by_phase']['after']['p99_ms']} ms" for h in res["per_hub"]),
+                  flush=True)
             print("  predictions behind the fixes (lag, data s, p50/p99; age of the newest "
                   "sonde prediction, p50/p99): " + ", ".join(
                       f"{h['hub']} {_s(h['prediction_lag'], 'p50_ms')}/"

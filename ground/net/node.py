@@ -108,6 +108,24 @@ PRODUCTS_PER_CHORE = 8
 #: (its last will) after 1.5 of them.
 HUB_KEEPALIVE_S = 2
 HUB_CLIENT = ClientConfig(keepalive_s=HUB_KEEPALIVE_S, session_expiry_s=60, batched_io=True)
+#: The first seconds of merged estimates (from the first one's reception), reported apart in
+#: ``hub.json``'s ``latency_by_phase``: where many sondes are released at once, their wind
+#: filters start together then (each replays the seconds since its release).
+FIRST_PHASE_S = 5.0
+
+
+def latency_by_phase(rx_s: list[float], latency_s: list[float]) -> dict[str, Any]:
+    """The latency percentiles (:func:`ground.session.percentiles_ms`) of the samples received
+    within :data:`FIRST_PHASE_S` of the first one (``first``) and of the rest (``after``);
+    ``rx_s`` the samples' receive times (POSIX s), in the order of ``latency_s``."""
+    if not rx_s:
+        return {"first_s": FIRST_PHASE_S, "first": percentiles_ms([]),
+                "after": percentiles_ms([])}
+    cut = min(rx_s) + FIRST_PHASE_S
+    first = [v for t, v in zip(rx_s, latency_s, strict=True) if t < cut]
+    after = [v for t, v in zip(rx_s, latency_s, strict=True) if t >= cut]
+    return {"first_s": FIRST_PHASE_S, "first": percentiles_ms(first),
+            "after": percentiles_ms(after)}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -151,6 +169,8 @@ class HubResult:
     #: products written (the rest is the live reading, merging and chores)
     cpu_finish_s: float = 0.0
     latency_s: list[float] = field(default_factory=list)
+    #: the receive time (POSIX s) of each latency sample, in order
+    latency_rx_s: list[float] = field(default_factory=list)
     transit_s: list[float] = field(default_factory=list)
     #: updates the prediction worker had yet to read, at most (sampled at every chore)
     predictions_behind_max: int = 0
@@ -406,6 +426,7 @@ class HubNode:
             self._hub_seen[topic.rsplit("/", 1)[1]] = (self._data_clock, time.monotonic())
         if got.estimates and got.rx_s is not None:
             self.result.latency_s.append(time.time() - got.rx_s)
+            self.result.latency_rx_s.append(got.rx_s)
             self.result.transit_s.append(t_in - got.rx_s)
         if got.sonde is not None and got.sonde in self.owned:
             self.owned[got.sonde].dirty = True
@@ -601,6 +622,7 @@ class HubNode:
             "cpu_fraction": round(res.cpu_s / res.wall_s, 4) if res.wall_s > 0 else None,
             "stopped_by": res.stopped_by, "pid": os.getpid(),
             "latency": percentiles_ms(res.latency_s),
+            "latency_by_phase": latency_by_phase(res.latency_rx_s, res.latency_s),
             "latency_to_arrival": percentiles_ms(res.transit_s),
             "predictions_behind_max": res.predictions_behind_max,
             "prediction_lag": percentiles_ms(res.prediction_lag_s),

@@ -44,6 +44,10 @@ def test_two_stations_one_hub_no_gap_where_one_station_had_one(tmp_path) -> None
         assert pub["published"] == pub["offered"] - pub["superseded"], (name, pub)
     hub_run = json.loads((d / "hub" / "hub.json").read_text())
     assert hub_run["unpublishable"] == 0, hub_run["last_publish_error"]
+    # the latency apart for the first seconds of estimates (the release) and the rest
+    phases = hub_run["latency_by_phase"]
+    assert phases["first"]["n"] > 0 and phases["after"]["n"] > 0
+    assert phases["first"]["n"] + phases["after"]["n"] == hub_run["latency"]["n"]
     assert all(hub_run["published"].get(k, 0) >= 1 for k in ("status", "profile", "prediction"))
     # the merged profile covers every bin either station's does
     bins = {n: profile_bins(p, 50.0) for n, p in (("merged", d / "hub" / "1" / "profile.csv"),

@@ -247,3 +247,17 @@ def test_a_hub_reading_its_input_late_takes_no_other_hub_as_gone() -> None:
 
     assert "peer" in silent_peer(BEHIND_S + 1.0).core.hubs      # behind: not judged
     assert "peer" not in silent_peer(BEHIND_S / 4).core.hubs    # caught up: gone
+
+
+def test_latency_by_phase_splits_the_first_seconds_of_estimates_off() -> None:
+    """``hub.json``'s ``latency_by_phase``: the samples received within FIRST_PHASE_S of the
+    first one, and the rest (nearest-rank percentiles, as ``latency``); nothing: empty."""
+    from ground.net.node import FIRST_PHASE_S, latency_by_phase
+
+    assert FIRST_PHASE_S == 5.0
+    rx = [100.0, 100.5, 104.9, 105.0, 106.0, 130.0]
+    lat = [0.200, 0.100, 0.300, 0.010, 0.020, 0.030]
+    got = latency_by_phase(rx, lat)
+    assert got["first"] == {"n": 3, "p50_ms": 200.0, "p99_ms": 300.0, "max_ms": 300.0}
+    assert got["after"] == {"n": 3, "p50_ms": 20.0, "p99_ms": 30.0, "max_ms": 30.0}
+    assert latency_by_phase([], [])["first"]["n"] == 0
