@@ -64,6 +64,8 @@ UPDATE_KINDS = ("sonde", "fix", "rejected", "no_fix", "estimate", "release", "la
                 "smoothed", "status", "event", "wind_report")
 #: Events kept per sonde for the summary.
 MAX_EVENTS = 200
+#: Seconds between two calls of :meth:`Station.finish`'s ``idle`` while it waits.
+IDLE_S = 0.2
 
 
 @functools.lru_cache(maxsize=256)
@@ -293,9 +295,11 @@ class Station:
         self._collect(out)
         return self._publish(out)
 
-    def finish(self) -> list[Update]:
+    def finish(self, idle: Callable[[], None] | None = None) -> list[Update]:
         """End of input: flush the decoders, settle releases and landings, smooth every
-        released sonde (waiting for background smoothings). Idempotent."""
+        released sonde (waiting for background smoothings - calling ``idle()`` every
+        :data:`IDLE_S` meanwhile, when given: a hub serves its connection there).
+        Idempotent."""
         out: list[Update] = []
         if self._finished:
             return out
@@ -318,7 +322,7 @@ class Station:
                 self._smooth(s, None, out, rx)
         for s in self.sondes.values():
             if s.smoothing is not None:
-                s.smoothing.result()
+                _wait(s.smoothing, idle)
         self._collect(out)
         return self._publish(out)
 
@@ -607,6 +611,19 @@ class Station:
         if not self.sondes:
             return None
         return max(self.sondes.values(), key=lambda s: s.track.counters["fixes"]).id
+
+
+def _wait(fut: Future, idle: Callable[[], None] | None) -> None:
+    """Until ``fut`` is done (its exception raised), ``idle()`` every :data:`IDLE_S`."""
+    if idle is None:
+        fut.result()
+        return
+    while True:
+        try:
+            fut.result(timeout=IDLE_S)
+            return
+        except TimeoutError:
+            idle()
 
 
 def _smooth_job(hist: FilterHistory, rx: float, until: float | None

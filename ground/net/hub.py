@@ -83,6 +83,8 @@ log = logging.getLogger(__name__)
 MERGED_PEER = "merged"
 #: Fixes a catching-up core reads per :meth:`HubCore.step`.
 CATCH_UP_BATCH = 50
+#: Fixes :meth:`HubCore.finish` reads between two calls of its ``idle``.
+FINISH_SLICE = 2000
 #: Topics whose parse a hub keeps (a station-sonde pair's fix topic comes 10 times a second).
 TOPIC_CACHE = 4096
 
@@ -452,8 +454,9 @@ class HubCore:
                idle: Callable[[], None] | None = None) -> list[str]:
         """End of input for the owned sondes (or the ones given): a core that is not
         canonical is made again from the merged fixes in order; every core reads what is
-        left and finishes (smoothing what was released), ``idle()`` called after each (the
-        node serves its connection there). Returns the sondes finished.
+        left and finishes (smoothing what was released), ``idle()`` called after each, every
+        :data:`FINISH_SLICE` fixes read and while a smoothing is waited for (the node serves
+        its connection there). Returns the sondes finished.
         Finishing them all ends the hub's share: it takes no sonde after (a hub that leaves
         later would otherwise hand it sondes that nobody finishes here)."""
         done = []
@@ -470,8 +473,11 @@ class HubCore:
                          self.name, sonde)
                 core = self._new_core(sonde)
             m = self.merges[sonde]
-            self._read(core, m, len(m.fixes) - core.cursor)
-            core.station.finish()
+            while core.cursor < len(m.fixes):       # a long flight run again: in slices
+                self._read(core, m, min(FINISH_SLICE, len(m.fixes) - core.cursor))
+                if idle is not None:
+                    idle()
+            core.station.finish(idle=idle)
             core.finished = True
             done.append(sonde)
             if idle is not None:

@@ -494,6 +494,40 @@ def test_a_batched_client_gets_every_message_and_paho_s_properties(broker) -> No
         loop.close()
 
 
+def test_a_hub_waiting_seconds_for_one_sonde_s_smoothing_keeps_its_connection(
+        broker, recorded, tmp_path, monkeypatch) -> None:
+    """One sonde's end can itself take longer than the broker's 1.5 keepalives of the hub:
+    its smoothing (post-flight, in the hub's smoothing process) of a long flight, waited for
+    at the end. Here each sonde's smoothing takes 4 s in the executor (a thread, so the
+    test can slow it), more than the 3 s Mosquitto allows this hub (keepalive 2 s): the
+    hub serves its connection while it waits, the broker drops no one, and both sondes end
+    smoothed."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    import ground.net.node as node_mod
+    import ground.station as station_mod
+
+    monkeypatch.setattr(node_mod, "HUB_CLIENT",
+                        dataclasses.replace(node_mod.HUB_CLIENT, keepalive_s=2))
+    real_job = station_mod._smooth_job
+
+    def slow_job(*args: object) -> object:
+        time.sleep(4.0)
+        return real_job(*args)
+    monkeypatch.setattr(station_mod, "_smooth_job", slow_job)
+    url = f"{broker.url}/chutewind"
+    with ThreadPoolExecutor(1) as pool:
+        node = HubNode(parse_mqtt(url), CoreSettings(ground_msl_m=0.0, executor=pool),
+                       HubOptions(name="h", flight_dir=tmp_path))
+        run_hub_over(node, url, recorded, speed=200.0)
+    assert sorted(node.core.cores) == ["1", "2"]
+    assert "exceeded timeout" not in broker.log_path.read_text()
+    assert node.counters["disconnects"] <= 1          # its own at the very end
+    for sonde in ("1", "2"):
+        entry = json.loads((tmp_path / sonde / "summary.json").read_text())["sondes"][0]
+        assert entry["wind"]["smoothed"], entry
+
+
 def test_a_hub_finishing_its_sondes_for_seconds_keeps_its_connection(
         broker, recorded, tmp_path, monkeypatch) -> None:
     """At its end a hub finishes every sonde it serves (the smoother, the final products):
