@@ -237,13 +237,19 @@ class HubNode:
         self._client.on_disconnect = self._on_disconnect
         self._client.on_subscribe = self._on_subscribe
         self._client.on_message = self._on_message
+        self._client.on_publish = self._on_publish
         self._loop = ClientLoop(self._client, spec, HUB_CLIENT)
         #: ``after_end``: messages that came while the hub finished its sondes (not taken)
         self.counters: dict[str, int] = {"connects": 0, "disconnects": 0, "refused": 0,
                                          "after_end": 0}
         #: the merged products handed to paho, per kind; those the encoder refused (a
         #: message breaking its kind's rules: a bug of ours, logged) and the last reason
+        #: messages handed to paho, per kind; of those at QoS 1, the broker's answers per
+        #: kind: acknowledged, refused (a failure reason code: an ACL, a quota)
         self.published: dict[str, int] = {}
+        self.acknowledged: dict[str, int] = {}
+        self.refused: dict[str, int] = {}
+        self._awaiting_ack: dict[int, str] = {}
         self.unpublishable = 0
         self.last_publish_error = ""
 
@@ -282,6 +288,17 @@ class HubNode:
 
     def _on_message(self, client: mqtt.Client, userdata: Any, msg: mqtt.MQTTMessage) -> None:
         self._message(msg.topic, msg.payload)
+
+    def _on_publish(self, client: mqtt.Client, userdata: Any, mid: int, reason_code: Any,
+                    properties: Any) -> None:
+        kind = self._awaiting_ack.pop(mid, None)
+        if kind is None:
+            return                  # QoS 0 (written, no answer), or not ours to count
+        into = self.refused if getattr(reason_code, "is_failure", False) else self.acknowledged
+        into[kind] = into.get(kind, 0) + 1
+        if into is self.refused:
+            log.warning("hub %s: the broker refused a %s message (%s)", self.name, kind,
+                        reason_text(reason_code))
 
     # --- control ---------------------------------------------------------------------------------
     def request_stop(self) -> None:
@@ -548,7 +565,9 @@ class HubNode:
             return
         kind = kind_of(msg).value
         self.published[kind] = self.published.get(kind, 0) + 1
-        self._client.publish(topic, data, qos=qos, retain=True)
+        info = self._client.publish(topic, data, qos=qos, retain=True)
+        if qos > 0:
+            self._awaiting_ack[info.mid] = kind
 
     def _write_files(self, o: _Owned) -> list[Path]:
         """``SONDE/profile.csv`` and ``summary.json``, replaced atomically."""
@@ -631,6 +650,8 @@ class HubNode:
                                   else None),
             "messages": merged, "connection": dict(self.counters),
             "published": dict(sorted(self.published.items())),
+            "acknowledged": dict(sorted(self.acknowledged.items())),
+            "refused": dict(sorted(self.refused.items())),
             "unpublishable": self.unpublishable, "last_publish_error": self.last_publish_error,
             "sondes_heard": sorted(c.merges), "sondes_owned": sorted(c.cores),
             "takeovers": [{"sonde": s, "what": w} for s, w in c.takeovers],

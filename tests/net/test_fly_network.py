@@ -49,6 +49,10 @@ def test_two_stations_one_hub_no_gap_where_one_station_had_one(tmp_path) -> None
     assert phases["first"]["n"] > 0 and phases["after"]["n"] > 0
     assert phases["first"]["n"] + phases["after"]["n"] == hub_run["latency"]["n"]
     assert all(hub_run["published"].get(k, 0) >= 1 for k in ("status", "profile", "prediction"))
+    # ... and every one of them at QoS 1 was acknowledged by the broker, none refused
+    for k in ("status", "profile", "prediction"):
+        assert hub_run["acknowledged"].get(k) == hub_run["published"][k], (k, hub_run)
+    assert hub_run["refused"] == {}
     # the merged profile covers every bin either station's does
     bins = {n: profile_bins(p, 50.0) for n, p in (("merged", d / "hub" / "1" / "profile.csv"),
                          ("station-1", d / "station-1" / "profile.csv"),

@@ -17,6 +17,7 @@ from ground.net.codec import (
     FixMessage,
     Kind,
     OnlineMessage,
+    StatusMessage,
     encode,
     hub_presence_topic,
     sonde_topic,
@@ -261,3 +262,35 @@ def test_latency_by_phase_splits_the_first_seconds_of_estimates_off() -> None:
     assert got["first"] == {"n": 3, "p50_ms": 200.0, "p99_ms": 300.0, "max_ms": 300.0}
     assert got["after"] == {"n": 3, "p50_ms": 20.0, "p99_ms": 30.0, "max_ms": 30.0}
     assert latency_by_phase([], [])["first"]["n"] == 0
+
+
+def test_the_hub_counts_the_broker_s_answers_to_what_it_published() -> None:
+    """``hub.json``'s ``published`` is what was handed to paho; ``acknowledged`` and
+    ``refused`` are the broker's answers to the QoS 1 ones, per kind (MQTT 5 PUBACK reason
+    codes: 0x00 Success, 0x87 Not authorized - an ACL). A QoS 0 message (the heartbeat) gets
+    no answer and is counted in neither."""
+    from paho.mqtt.packettypes import PacketTypes
+    from paho.mqtt.reasoncodes import ReasonCode
+
+    node = HubNode(parse_mqtt("mqtt://127.0.0.1:9/chutewind"), CoreSettings(),
+                   HubOptions(name="me"))           # never connected: no broker needed
+    try:
+        status = StatusMessage(state="descent", fixes=1)
+        mids = []
+        for _ in range(3):
+            node._publish("chutewind/hub/1/status", status)
+            mids.append(max(node._awaiting_ack))
+        node._publish("chutewind/hubs/me", OnlineMessage(online=True, since_s=1.0), qos=0)
+        assert len(node._awaiting_ack) == 3
+        ok, denied = ReasonCode(PacketTypes.PUBACK, identifier=0), ReasonCode(
+            PacketTypes.PUBACK, identifier=0x87)
+        node._on_publish(None, None, mids[0], ok, None)
+        node._on_publish(None, None, mids[1], denied, None)
+        node._on_publish(None, None, mids[2], ok, None)
+        node._on_publish(None, None, mids[2] + 1, ok, None)     # the QoS 0 one: no answer due
+        rec = node.run_record()
+        assert rec["published"] == {"online": 1, "status": 3}
+        assert rec["acknowledged"] == {"status": 2} and rec["refused"] == {"status": 1}
+        assert not node._awaiting_ack
+    finally:
+        node._loop.close(settle_s=0.0)
