@@ -491,8 +491,8 @@ def network_report(fl: Flight, stations: list[Child], hub: Child, net: Network) 
         out += impact_lines((merged or {}).get("sondes", [{}])[0], truth, fl.ground_msl_m)
     out += [f"note: {n}" for n in fl.notes]
     out.append("")
-    out.append(f"flight folder: {d}/ (hub/, {', '.join(c.name + '/' for c in stations)} "
-               "broker/, truth.json)")
+    folders = ["hub/", *(c.name + "/" for c in stations), "broker/", "truth.json"]
+    out.append(f"flight folder: {d}/ ({', '.join(folders)})")
     return out
 
 

@@ -61,3 +61,5 @@ def test_two_stations_one_hub_no_gap_where_one_station_had_one(tmp_path) -> None
     # and it is the wind: against the emulator's truth (c9_10k: 10 m/s from 270)
     line = next(x for x in r.stdout.splitlines() if x.startswith("merged wind error"))
     assert float(line.split("RMS ")[1].split()[0]) < 0.1, line
+    assert r.stdout.rstrip().endswith(
+        "/ (hub/, station-1/, station-2/, broker/, truth.json)"), r.stdout[-300:]
