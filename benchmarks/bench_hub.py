@@ -11,7 +11,8 @@ jitter), decoded and tracked by a :class:`ground.station.Station`, whose
 station-streams do not fit on two cores as 300 live stations, so a load generator
 (:class:`ground.net.loadgen.Replayer`: one MQTT client per station, QoS 1, its fix
 messages framed by itself to keep its own CPU small) replays the recorded fix messages into
-the broker at their recorded pace, each stamped with the time it is sent. The hubs are ``chutewind hub`` processes (predictions on, every
+the broker at their recorded pace, each stamped with the time it is sent. The hubs are
+``chutewind hub`` processes (predictions on, every
 ``--predict-every-s`` of each sonde's data), started before the replay; each writes
 ``hub.json``.
 

@@ -242,10 +242,10 @@ class HubNode:
         #: ``after_end``: messages that came while the hub finished its sondes (not taken)
         self.counters: dict[str, int] = {"connects": 0, "disconnects": 0, "refused": 0,
                                          "after_end": 0}
-        #: the merged products handed to paho, per kind; those the encoder refused (a
-        #: message breaking its kind's rules: a bug of ours, logged) and the last reason
-        #: messages handed to paho, per kind; of those at QoS 1, the broker's answers per
-        #: kind: acknowledged, refused (a failure reason code: an ACL, a quota)
+        #: the merged products handed to paho, per kind; of those at QoS 1, the broker's
+        #: answers per kind: acknowledged, refused (a failure reason code: an ACL, a quota);
+        #: those the encoder refused (a message breaking its kind's rules: a bug of ours,
+        #: logged) and the last reason
         self.published: dict[str, int] = {}
         self.acknowledged: dict[str, int] = {}
         self.refused: dict[str, int] = {}

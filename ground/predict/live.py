@@ -143,6 +143,11 @@ def _sigma_ms(est: WindEstimate) -> float:
     return math.hypot(est.sigma_e_ms, est.sigma_n_ms) / math.sqrt(2.0)
 
 
+#: The update kinds :meth:`LivePredictor.observe` acts on, and the method of each.
+_HANDLERS = {UpdateKind.FIX: "_fix", UpdateKind.RELEASE: "_release",
+             UpdateKind.ESTIMATE: "_estimate", UpdateKind.LANDING: "_landing",
+             UpdateKind.SMOOTHED: "_smoothed"}
+
 class LivePredictor:
     """Predictions inside the ground station (module docstring).
 
@@ -179,9 +184,7 @@ class LivePredictor:
         self.sondes: dict[str, _Sonde] = {}
         self.primary: str | None = None
         self._handlers: dict[UpdateKind, Callable[[Update], None]] = {
-            UpdateKind.FIX: self._fix, UpdateKind.RELEASE: self._release,
-            UpdateKind.ESTIMATE: self._estimate, UpdateKind.LANDING: self._landing,
-            UpdateKind.SMOOTHED: self._smoothed}
+            k: getattr(self, name) for k, name in _HANDLERS.items()}
         self.counters: dict[str, int] = {"sonde_predictions": 0, "payload_predictions": 0,
                                          "carps": 0, "errors": 0, "no_ground": 0}
         self.last_error: str | None = None
@@ -221,8 +224,6 @@ class LivePredictor:
         very predictions it makes of them all (tested) - for a proxy that sends the updates
         to another process (``ground.net.predict_worker``)."""
         released: set[str] = set()
-        kinds = frozenset((UpdateKind.FIX, UpdateKind.RELEASE, UpdateKind.ESTIMATE,
-                           UpdateKind.LANDING, UpdateKind.SMOOTHED))
 
         def passes(u: Update) -> bool:
             if u.kind is UpdateKind.FIX:
@@ -233,7 +234,7 @@ class LivePredictor:
                     released.discard(u.sonde)
                 else:
                     released.add(u.sonde)
-            return u.kind in kinds
+            return u.kind in _HANDLERS
 
         return passes
 

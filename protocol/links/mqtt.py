@@ -99,7 +99,8 @@ def new_client(spec: MqttSpec, auth: MqttAuth | None, cid: str, *,
     if cls is None:
         cls = BatchedClient if cfg.batched_io else mqtt.Client
     c = cls(mqtt.CallbackAPIVersion.VERSION2, client_id=cid, protocol=mqtt.MQTTv5)
-    # an exception in one of our callbacks is logged by paho instead of ending its thread
+    # an exception in one of our callbacks does not end the loop: ClientLoop logs it with
+    # its traceback and counts it (paho itself would log it only to a logger of its own)
     c.suppress_exceptions = True
     c.reconnect_delay_set(cfg.reconnect_min_s, cfg.reconnect_max_s)  # type: ignore[arg-type]
     c.max_inflight_messages_set(cfg.max_inflight)
@@ -171,9 +172,9 @@ class BatchedClient(mqtt.Client):
     (:meth:`_take_publish`: the message to ``on_message``, its PUBACK, as paho's
     ``_handle_publish`` does, without paho's packet bookkeeping - paho's work around each
     message was 29 % of a hub's busy time in the 100-sonde benchmark, by py-spy); paho
-    reads every other packet. Nothing else changes: the same messages and packets, in the same order
-    (a property test against paho's own reader, tests/net/test_batched_client.py), and
-    what paho resends after a reconnect (held bytes of a broken connection are dropped
+    reads every other packet. Nothing else changes: the same messages and packets, in the
+    same order (a property test against paho's own reader,
+    tests/net/test_batched_client.py), and what paho resends after a reconnect (held bytes of a broken connection are dropped
     with it, as the kernel's would be). A received packet's MQTT 5 properties are made as
     :class:`_LeanProperties`. It overrides paho's socket primitives ``_sock_recv``,
     ``_sock_send`` and ``_sock_close`` and its ``_packet_read``, and wraps
@@ -208,10 +209,10 @@ class BatchedClient(mqtt.Client):
         """Take one PUBLISH already whole in the read block, as paho's ``_handle_publish``
         would (the message to ``on_message``, then its PUBACK at QoS 1), without paho's
         packet bookkeeping; False, having taken nothing, for anything else - another
-        packet, one not yet whole, QoS 2, a PUBLISH with properties, one paho would refuse
-        as malformed (an empty topic, packet id 0, a topic that is not UTF-8, lengths that
-        do not fit), a client with manual acknowledgements or paho's logging on: paho
-        reads those itself. MQTT 5 sections 3.3 (PUBLISH) and 3.4 (PUBACK: Remaining
+        packet, one not yet whole, QoS 2, a PUBLISH with properties, lengths that do not
+        fit (paho refuses it as malformed), an odd one paho delivers its own way (an empty
+        topic, packet id 0, a topic that is not UTF-8), a client with manual
+        acknowledgements or paho's logging on: paho reads those itself. MQTT 5 sections 3.3 (PUBLISH) and 3.4 (PUBACK: Remaining
         Length 2, the reason code Success omitted - the packet paho sends). The message is
         paho's ``MQTTMessage`` without the ``info`` of an outgoing one (None here); with
         only ``on_message`` set it is called as paho calls it (under paho's callback lock;

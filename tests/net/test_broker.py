@@ -494,6 +494,21 @@ def test_a_batched_client_gets_every_message_and_paho_s_properties(broker) -> No
         loop.close()
 
 
+def short_hub_keepalive(monkeypatch) -> None:
+    """The hub's keepalive 2 s (Mosquitto drops it after more than 3 s of silence)."""
+    import ground.net.node as node_mod
+
+    monkeypatch.setattr(node_mod, "HUB_CLIENT",
+                        dataclasses.replace(node_mod.HUB_CLIENT, keepalive_s=2))
+
+
+def assert_kept_its_connection(node: HubNode, broker) -> None:
+    """Both sondes served, and the broker never dropped the hub for its keepalive."""
+    assert sorted(node.core.cores) == ["1", "2"]
+    assert "exceeded timeout" not in broker.log_path.read_text()
+    assert node.counters["disconnects"] <= 1          # its own at the very end
+
+
 def test_a_hub_waiting_seconds_for_one_sonde_s_smoothing_keeps_its_connection(
         broker, recorded, tmp_path, monkeypatch) -> None:
     """One sonde's end can itself take longer than the broker's 1.5 keepalives of the hub:
@@ -504,11 +519,9 @@ def test_a_hub_waiting_seconds_for_one_sonde_s_smoothing_keeps_its_connection(
     smoothed."""
     from concurrent.futures import ThreadPoolExecutor
 
-    import ground.net.node as node_mod
     import ground.station as station_mod
 
-    monkeypatch.setattr(node_mod, "HUB_CLIENT",
-                        dataclasses.replace(node_mod.HUB_CLIENT, keepalive_s=2))
+    short_hub_keepalive(monkeypatch)
     real_job = station_mod._smooth_job
 
     def slow_job(*args: object) -> object:
@@ -520,9 +533,7 @@ def test_a_hub_waiting_seconds_for_one_sonde_s_smoothing_keeps_its_connection(
         node = HubNode(parse_mqtt(url), CoreSettings(ground_msl_m=0.0, executor=pool),
                        HubOptions(name="h", flight_dir=tmp_path))
         run_hub_over(node, url, recorded, speed=200.0)
-    assert sorted(node.core.cores) == ["1", "2"]
-    assert "exceeded timeout" not in broker.log_path.read_text()
-    assert node.counters["disconnects"] <= 1          # its own at the very end
+    assert_kept_its_connection(node, broker)
     for sonde in ("1", "2"):
         entry = json.loads((tmp_path / sonde / "summary.json").read_text())["sondes"][0]
         assert entry["wind"]["smoothed"], entry
@@ -536,11 +547,9 @@ def test_a_hub_finishing_its_sondes_for_seconds_keeps_its_connection(
     takes 2.4 s to finish, together longer than the broker's 1.5 keepalives of this hub (2 s;
     Mosquitto counts whole seconds: more than 3 s) and each shorter: the broker drops no
     one, and both sondes' final products are written and published."""
-    import ground.net.node as node_mod
     from ground.station import Station
 
-    monkeypatch.setattr(node_mod, "HUB_CLIENT",
-                        dataclasses.replace(node_mod.HUB_CLIENT, keepalive_s=2))
+    short_hub_keepalive(monkeypatch)
     real_finish = Station.finish
 
     def slow_finish(self: Station, *args: object, **kwargs: object) -> object:
@@ -551,9 +560,7 @@ def test_a_hub_finishing_its_sondes_for_seconds_keeps_its_connection(
     node = HubNode(parse_mqtt(url), CoreSettings(ground_msl_m=0.0),
                    HubOptions(name="h", flight_dir=tmp_path))
     run_hub_over(node, url, recorded, speed=200.0)
-    assert sorted(node.core.cores) == ["1", "2"]
-    assert "exceeded timeout" not in broker.log_path.read_text()
-    assert node.counters["disconnects"] <= 1          # its own at the very end
+    assert_kept_its_connection(node, broker)
     for sonde in ("1", "2"):
         assert json.loads((tmp_path / sonde / "summary.json").read_text())["sondes"]
     got: dict[str, bytes] = {}
