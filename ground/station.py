@@ -469,16 +469,16 @@ class Station:
         epochs from it. A release the live rules saw at its onset (``data``), at the first
         fix or after a gap stands. True when it replaced it."""
         tr = s.track
+        if tr.release is not None and tr.release.detected_by not in _REVISABLE:
+            return False          # it stands: the whole track is not read again for it
         found = tr.reexamine(s.log)
         # an exit seen in the ground velocity before an inferred release dates it
-        late = tr.release if tr.release is not None and tr.release.detected_by in _REVISABLE \
-            else found
+        late = tr.release if tr.release is not None else found
         exit_t = exit_before(s.log, late.t_s) if late is not None else None
         if exit_t is not None and (found is None or exit_t < found.t_s):
             found = tr.moment_at(exit_t, s.log, "post_flight")
-        if found is None or (tr.release is not None and (
-                tr.release.detected_by not in _REVISABLE
-                or found.t_s >= tr.release.t_s - self.release_tolerance_s)):
+        if found is None or (tr.release is not None
+                             and found.t_s >= tr.release.t_s - self.release_tolerance_s):
             return False
         was = tr.release.detected_by if tr.release is not None else None
         tr.adopt_release(found, s.log)

@@ -90,11 +90,27 @@ def smoothing_ready() -> bool:
     return True
 
 
+def smoothing_pool() -> ProcessPoolExecutor:
+    """The process the smoothings at landings run in, started and warmed up. A process of
+    its own: a thread would take the interpreter from the loop that reads the messages
+    (ground.net.node). A fresh interpreter (spawn: forking this process, which has threads,
+    can leave the child waiting on a lock for ever; a fork server outlived a hub killed with
+    SIGKILL), ignoring Ctrl-C and SIGTERM from birth, dying with the hub and running below
+    its priority (``ground.viz.procs.helper_of_the_parent``): the landings of many sondes
+    at once must not take the cores from the reading."""
+    from ground.viz.procs import helper_of_the_parent, stop_signals_ignored_by_children
+
+    pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=helper_of_the_parent)
+    with stop_signals_ignored_by_children():
+        pool.submit(smoothing_ready)
+    return pool
+
+
 def run(args: argparse.Namespace) -> int:
     from ground.net.hub import CoreSettings
     from ground.net.node import HubNode, HubOptions
     from ground.predict import LivePredictor
-    from ground.viz.procs import helper_of_the_parent, stop_signals_ignored_by_children
     from tools.cmd_carp import live_predictor_from_args
     from tools.cmd_ground import end_on_stdin_eof, station_settings, stop_on_signals
     from tools.errors import UsageError
@@ -116,15 +132,7 @@ def run(args: argparse.Namespace) -> int:
     make_predictor = functools.partial(live_predictor_from_args, args, kwargs["sonde"],
                                        kwargs["ground_msl_m"], kwargs["bin_m"])
 
-    # the smoothing at a landing runs in a process of its own: a thread would take the
-    # interpreter from the loop that reads the messages (ground.net.node). A fresh
-    # interpreter (spawn: forking this process, which has threads, can leave the child
-    # waiting on a lock for ever; a fork server outlived a hub killed with SIGKILL), dying
-    # with us, and warmed up now
-    pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=helper_of_the_parent)
-    with stop_signals_ignored_by_children():
-        pool.submit(smoothing_ready)    # it starts here, ignoring Ctrl-C and SIGTERM from birth
+    pool = smoothing_pool()
     settings = CoreSettings(sonde=kwargs["sonde"], ground_msl_m=kwargs["ground_msl_m"],
                             bin_m=kwargs["bin_m"], make_predictor=make_predictor,
                             predictor_sieve=LivePredictor.sieve, executor=pool)

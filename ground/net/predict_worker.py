@@ -27,7 +27,6 @@ from __future__ import annotations
 import contextlib
 import logging
 import multiprocessing
-import os
 import queue
 import time
 from collections.abc import Callable
@@ -35,12 +34,10 @@ from dataclasses import dataclass
 from typing import Any
 
 from ground.station import Update, UpdateKind
-from ground.viz.procs import helper_of_the_parent, stop_signals_ignored_by_children
+from ground.viz.procs import HELPER_NICE, helper_of_the_parent, stop_signals_ignored_by_children
 
 log = logging.getLogger(__name__)
 
-#: Niceness the worker adds to itself (``os.nice``): the hub's reading comes first.
-WORKER_NICE = 10
 #: Seconds the hub waits for the worker at the end (:meth:`PredictionWorker.sync`) while the
 #: worker lives and answers: a worker that reads nothing for this long is taken as stuck.
 SYNC_STALL_S = 120.0
@@ -129,7 +126,7 @@ class PredictionWorker:
     picklable factory of the station's predictor (it is called in the worker)."""
 
     def __init__(self, make_predictor: Callable[[], Any], *, name: str = "predictions",
-                 nice: int = WORKER_NICE) -> None:
+                 nice: int = HELPER_NICE) -> None:
         self._make = make_predictor
         self._name = name
         self._nice = nice
@@ -284,9 +281,7 @@ def _main(make: Callable[[], Any], inbox: Any, outbox: Any, nice: int) -> None:
     for the last predictions. The worker is started with both ignored already
     (:meth:`PredictionWorker.start`); ignoring them here too covers a start outside the
     main thread, where that cannot be arranged. It is killed when the hub dies."""
-    helper_of_the_parent()
-    with contextlib.suppress(OSError):
-        os.nice(nice)
+    helper_of_the_parent(nice)
     runs: dict[int, _Run] = {}
     failures = 0
     while True:

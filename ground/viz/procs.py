@@ -5,6 +5,7 @@ from a hub's helpers, and their stopping."""
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 import subprocess
 import sys
@@ -32,6 +33,9 @@ def die_with_parent(sig: int = signal.SIGTERM) -> None:
 #: What a terminal's Ctrl-C (SIGINT) and a service manager's stop (SIGTERM, ``kill --
 #: -PGID``) send the whole process group: a hub's helper processes leave both to the hub.
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+#: Niceness a hub's helper process adds to itself (:func:`helper_of_the_parent`): its
+#: predictions and smoothings wait, the hub's reading of the messages comes first.
+HELPER_NICE = 10
 
 
 @contextlib.contextmanager
@@ -57,15 +61,19 @@ def stop_signals_ignored_by_children() -> Iterator[None]:
             signal.signal(s, h)
 
 
-def helper_of_the_parent() -> None:
+def helper_of_the_parent(nice: int = HELPER_NICE) -> None:
     """In a helper process (a hub's prediction worker, its smoothing pool), first thing:
     ignore :data:`STOP_SIGNALS` - the parent handles them and then finishes with the
-    helper's help - and die with the parent (SIGKILL: SIGTERM is ignored). It covers a
-    start outside the main thread, where :func:`stop_signals_ignored_by_children` cannot
+    helper's help - die with the parent (SIGKILL: SIGTERM is ignored), and add ``nice`` to
+    its niceness (``os.nice``; where that is not allowed it runs at the parent's). It covers
+    a start outside the main thread, where :func:`stop_signals_ignored_by_children` cannot
     be arranged."""
     for s in STOP_SIGNALS:
         signal.signal(s, signal.SIG_IGN)
     die_with_parent(signal.SIGKILL)
+    if nice:
+        with contextlib.suppress(OSError):
+            os.nice(nice)
 
 
 def terminate(proc: subprocess.Popen, timeout_s: float = 5.0) -> None:
@@ -81,6 +89,6 @@ def terminate(proc: subprocess.Popen, timeout_s: float = 5.0) -> None:
         proc.wait(5.0)
 
 
-__all__ = ["DEFAULT_VIEWER_PORT", "DEFAULT_WEB_GRPC_PORT", "DEFAULT_WEB_PORT", "STOP_SIGNALS",
-           "die_with_parent", "helper_of_the_parent", "stop_signals_ignored_by_children",
-           "terminate"]
+__all__ = ["DEFAULT_VIEWER_PORT", "DEFAULT_WEB_GRPC_PORT", "DEFAULT_WEB_PORT", "HELPER_NICE",
+           "STOP_SIGNALS", "die_with_parent", "helper_of_the_parent",
+           "stop_signals_ignored_by_children", "terminate"]

@@ -197,3 +197,25 @@ def test_a_turn_or_a_glitch_is_no_exit():
     ve = np.full_like(t, 100.0)
     ve[12] = 94.0
     assert exit_before(_vel_log(t, ve, np.zeros_like(t)), 25.0) is None
+
+
+def test_a_release_seen_live_is_not_looked_for_again(halo_174332, monkeypatch):
+    # A release the live rules saw (here: the data resume falling after a gap) stands
+    # (Station._reexamine: only an inferred one may move); at the landing
+    # the whole track is then not read again (a hub lands many sondes at once: each reading
+    # cost a 10 Hz flight milliseconds of the loop that reads the messages)
+    from ground.wind.realdrops import drop_chunks
+
+    calls = []
+    reexamine = Track.reexamine
+    monkeypatch.setattr(Track, "reexamine", lambda tr, log: calls.append(len(log))
+                        or reexamine(tr, log))
+    st = Station(halo_174332.sonde, ground_msl_m=0.0)
+    for c in drop_chunks(halo_174332, "dfile"):
+        st.feed(c)
+    st.finish()
+    s = st.sondes[read_dfile(halo_174332.dfile).sonde_id]
+    assert s.track.release is not None
+    assert s.track.release.detected_by == "descending_after_gap"
+    assert s.track.landing is not None and s.smoothed
+    assert calls == []

@@ -11,10 +11,11 @@ import os
 import random
 
 from ground.net.hub import CoreSettings, HubCore
-from ground.net.predict_worker import WORKER_NICE, PredictionWorker, RemotePredictor
+from ground.net.predict_worker import PredictionWorker, RemotePredictor
 from ground.predict import LivePredictor, PredictConfig
 from ground.products import json_text
 from ground.sonde import DEFAULT_SONDE
+from ground.viz.procs import HELPER_NICE
 from tests.support.net import T0_UTC_S, messages
 
 #: the predictor of tests/net/test_hub_core.py, as a picklable factory (it is made in the
@@ -62,7 +63,7 @@ def test_predictions_in_a_worker_process_end_equal_to_in_process_ones(recorded) 
         got = run_core(shuffled, w.new_predictor, w, sieve=LivePredictor.sieve)
         # the worker runs below the hub's priority
         assert os.getpriority(os.PRIO_PROCESS, w._proc.pid) == min(
-            os.getpriority(os.PRIO_PROCESS, 0) + WORKER_NICE, 19)
+            os.getpriority(os.PRIO_PROCESS, 0) + HELPER_NICE, 19)
         proxies = [c.predictor for c in got.cores.values()]
         assert all(isinstance(p, RemotePredictor) for p in proxies)
         # every update sent was read, none is waiting, nothing failed
@@ -79,3 +80,16 @@ def test_predictions_in_a_worker_process_end_equal_to_in_process_ones(recorded) 
         assert entry["predicted_impacts"] and entry["predicted_landing"] is not None
         assert json.loads(summary)["prediction"]["counters"]["sonde_predictions"] >= 2
     assert products(got) == ref
+
+
+def test_the_hubs_smoothing_pool_runs_below_its_priority() -> None:
+    """The smoothings of sondes landing together must not take the cores from the hub's
+    reading (docs/network.md): the pool's process runs HELPER_NICE below the hub."""
+    from tools.cmd_hub import smoothing_pool
+
+    pool = smoothing_pool()
+    try:
+        got = pool.submit(os.getpriority, os.PRIO_PROCESS, 0).result(timeout=60)
+    finally:
+        pool.shutdown()
+    assert got == min(os.getpriority(os.PRIO_PROCESS, 0) + HELPER_NICE, 19)
