@@ -201,9 +201,9 @@ def test_a_turn_or_a_glitch_is_no_exit():
 
 def test_a_release_seen_live_is_not_looked_for_again(halo_174332, monkeypatch):
     # A release the live rules saw (here: the data resume falling after a gap) stands
-    # (Station._reexamine: only an inferred one may move); at the landing
-    # the whole track is then not read again (a hub lands many sondes at once: each reading
-    # cost a 10 Hz flight milliseconds of the loop that reads the messages)
+    # (Station._reexamine: only an inferred one may move), so at the landing the whole track
+    # is not read again: a hub lands many sondes at once, and each reading of a 10 Hz track
+    # took milliseconds from the loop that reads the messages
     from ground.wind.realdrops import drop_chunks
 
     calls = []
