@@ -413,16 +413,19 @@ def _regressors(s: Sounding, j: int, extra: str) -> list[complex]:
     wind there, the mean of the 500 m above minus it, and ``extra``: ``intercept`` (a
     constant), ``far`` (the mean of the 1,500 m above, minus it), ``speed`` (``|w0| w0``),
     ``mirror`` (``conj w0``: a gain and turn differing by direction), ``levels`` (the
-    winds 250 and 750 m up, minus it)."""
+    winds 250 and 750 m up, minus it), ``elevation`` (the first two times the surface's
+    elevation in km: a boundary layer over the high plains is not one over the coast)."""
     k = int(round(LAYER_M / STEP_M))
     w0 = complex(s.w[j])
     cols = [w0, complex(s.w[j:j + k + 1].mean()) - w0]
+    z_km = s.surface_msl_m / 1000.0
     up = min(j + int(round(1500.0 / STEP_M)), s.w.size - 1)
     cols += {"base": [], "intercept": [1.0 + 0.0j],
              "far": [complex(s.w[j:up + 1].mean()) - w0],
              "speed": [abs(w0) * w0 / 10.0], "mirror": [w0.conjugate()],
              "levels": [complex(s.w[min(j + int(round(d / STEP_M)), s.w.size - 1)]) - w0
-                        for d in (250.0, 750.0)]}[extra]
+                        for d in (250.0, 750.0)],
+             "elevation": [c * z_km for c in cols]}[extra]
     return cols
 
 
@@ -435,7 +438,8 @@ def compare_regressors(profiles: list[WindProfile]) -> dict[str, list[float]]:
     sg = [gridded(p) for p in profiles]
     h0s = [DROP_M * (1 - x) for x in FRACTIONS]
     out: dict[str, list[float]] = {}
-    for name in ("base", "intercept", "far", "speed", "mirror", "levels", "persistence"):
+    for name in ("base", "intercept", "far", "speed", "mirror", "levels", "elevation",
+                 "persistence"):
         miss: list[list[float]] = [[] for _ in h0s]
         for k in (0, 1):
             train = [g for g, i in zip(sg, f, strict=True) if i != k] + extra
