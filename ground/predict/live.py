@@ -148,6 +148,7 @@ _HANDLERS = {UpdateKind.FIX: "_fix", UpdateKind.RELEASE: "_release",
              UpdateKind.ESTIMATE: "_estimate", UpdateKind.LANDING: "_landing",
              UpdateKind.SMOOTHED: "_smoothed"}
 
+
 class LivePredictor:
     """Predictions inside the ground station (module docstring).
 

@@ -174,9 +174,9 @@ class BatchedClient(mqtt.Client):
     message was 29 % of a hub's busy time in the 100-sonde benchmark, by py-spy); paho
     reads every other packet. Nothing else changes: the same messages and packets, in the
     same order (a property test against paho's own reader,
-    tests/net/test_batched_client.py), and what paho resends after a reconnect (held bytes of a broken connection are dropped
-    with it, as the kernel's would be). A received packet's MQTT 5 properties are made as
-    :class:`_LeanProperties`. It overrides paho's socket primitives ``_sock_recv``,
+    tests/net/test_batched_client.py), and what paho resends after a reconnect (held bytes
+    of a broken connection are dropped with it, as the kernel's would be). A received
+    packet's MQTT 5 properties are made as :class:`_LeanProperties`. It overrides paho's socket primitives ``_sock_recv``,
     ``_sock_send`` and ``_sock_close`` and its ``_packet_read``, and wraps
     ``_packet_handle`` (paho-mqtt 2.x; tests/net run it against Mosquitto)."""
 
@@ -212,8 +212,9 @@ class BatchedClient(mqtt.Client):
         packet, one not yet whole, QoS 2, a PUBLISH with properties, lengths that do not
         fit (paho refuses it as malformed), an odd one paho delivers its own way (an empty
         topic, packet id 0, a topic that is not UTF-8), a client with manual
-        acknowledgements or paho's logging on: paho reads those itself. MQTT 5 sections 3.3 (PUBLISH) and 3.4 (PUBACK: Remaining
-        Length 2, the reason code Success omitted - the packet paho sends). The message is
+        acknowledgements or paho's logging on: paho reads those itself. MQTT 5 sections
+        3.3 (PUBLISH) and 3.4 (PUBACK: Remaining Length 2, the reason code Success omitted -
+        the packet paho sends). The message is
         paho's ``MQTTMessage`` without the ``info`` of an outgoing one (None here); with
         only ``on_message`` set it is called as paho calls it (under paho's callback lock;
         an exception raised, or only logged with ``suppress_exceptions``), with callbacks
