@@ -14,7 +14,13 @@ Data flow, per chunk::
 The wind filter (:class:`ground.wind.WindFilter`) starts at the release the track detects:
 the accepted epochs of the last ``release_buffer_s`` are kept until then and fed to the new
 filter from the release time on, so the first estimates come about ``release_confirm_s``
-after the release and then within the processing time of each fix. At landing the filter's
+after the release and then within the processing time of each fix. That backlog - 50-60
+epochs of a 10 Hz sonde, 10 ms of filtering - is filtered at once, unless the station is
+given a ``filter_slice``: it then waits in the sonde's queue with the live epochs that come
+after it, and :meth:`Station.catch_up` filters a slice of it at a time (a hub whose many
+sondes are released within a second or two, ``ground.net.hub``, fits the slices between
+the other sondes' fixes). The filter sees the same epochs in the same order either way:
+the same estimates, later. At landing the filter's
 history is cut at the landing time (the still epochs that proved the landing obey no drag law)
 and smoothed (:func:`ground.wind.smooth`); at :meth:`Station.finish` every released sonde not
 yet smoothed is. Smoothing runs inline by default; give an ``executor``
@@ -161,6 +167,16 @@ class LiveBins:
         return rows_of(self._acc, self.bin_m)
 
 
+@dataclass(frozen=True, kw_only=True)
+class CatchUp:
+    """What :meth:`Station.catch_up` did: the updates (published), and the receive times
+    (link clock, s) of the live epochs among them whose estimates waited behind a release's
+    backlog - their latency is the wait."""
+
+    updates: list[Update]
+    held_rx_s: list[float]
+
+
 @dataclass(eq=False)
 class SondeState:
     """Everything the station holds about one sonde."""
@@ -176,6 +192,10 @@ class SondeState:
     smoothed: list[WindEstimate] | None = None
     smoothing: Future | None = None
     buffer: deque = field(default_factory=deque)   # (t_s, Epoch) before release
+    #: epochs the wind filter has yet to take, in order: (t_s, Epoch, rx_s, live) - a
+    #: release's backlog (live: only the epoch that confirmed it) and the epochs received
+    #: after it (``filter_slice``)
+    waiting: deque = field(default_factory=deque)
     statuses: int = 0
     last_status: SondeStatus | None = None
     events: list[dict[str, Any]] = field(default_factory=list)
@@ -218,6 +238,8 @@ class Station:
       ``report_grace_s``: how long after a release the sonde reported (event, state,
       AVAPS launch header) the data may take to show it before the report is adopted;
     - ``executor``: where post-flight smoothing runs (None: inline);
+    - ``filter_slice``: None (the default) filters a release's backlog at once; N leaves it,
+      and the epochs after it, waiting for :meth:`catch_up` (at most N epochs a call);
     - ``max_streams``: most peers decoded at once;
     - ``signing_key``: a 32-byte MAVLink 2 signing key; MAVLink sondes are then heard only
       through frames signed with it (``protocol.mavlink.load_signing_key`` reads key files).
@@ -228,8 +250,10 @@ class Station:
                  track_config: TrackConfig | None = None,
                  filter_config: FilterConfig | None = None, release_buffer_s: float = 120.0,
                  report_grace_s: float = 20.0, executor: Executor | None = None,
-                 release_tolerance_s: float = 5.0,
+                 release_tolerance_s: float = 5.0, filter_slice: int | None = None,
                  max_streams: int = 64, signing_key: bytes | None = None) -> None:
+        if filter_slice is not None and filter_slice < 1:
+            raise ValueError(f"filter_slice must be at least 1, not {filter_slice}")
         self.sonde = sonde
         self.ground_msl_m = ground_msl_m
         self.clock = clock if clock is not None else VirtualClock()
@@ -240,6 +264,9 @@ class Station:
         self.report_grace_s = float(report_grace_s)
         self.release_tolerance_s = float(release_tolerance_s)
         self.executor = executor
+        self.filter_slice = filter_slice
+        #: the sondes with epochs waiting for the filter, oldest release first
+        self._waiting: dict[str, SondeState] = {}
         self.ingest = Ingest(self.clock, max_streams=max_streams, signing_key=signing_key)
         self.sondes: dict[str, SondeState] = {}
         self.counters: Counter[str] = Counter()
@@ -289,6 +316,39 @@ class Station:
         for chunk in chunks:
             self.feed(chunk)
 
+    def behind(self) -> int:
+        """Epochs waiting for the wind filter (only with ``filter_slice``)."""
+        return sum(len(s.waiting) for s in self._waiting.values())
+
+    def catch_up(self, limit: int | None = None) -> CatchUp:
+        """Filter up to ``limit`` waiting epochs (default ``filter_slice``; all when
+        neither), the sonde released first first; publishes the updates."""
+        limit = limit if limit is not None else self.filter_slice
+        out: list[Update] = []
+        held: list[float] = []
+        n = 0
+        for s in list(self._waiting.values()):
+            n += self._drain(s, out, None if limit is None else limit - n, held)
+            if limit is not None and n >= limit:
+                break
+        return CatchUp(updates=self._publish(out), held_rx_s=held)
+
+    def _drain(self, s: SondeState, out: list[Update], limit: int | None = None,
+               held: list[float] | None = None) -> int:
+        """Filter up to ``limit`` (None: all) of ``s``'s waiting epochs; the receive times
+        of the live ones that made an estimate go to ``held``. Returns how many."""
+        n = 0
+        while s.waiting and (limit is None or n < limit):
+            t, e, rx, live = s.waiting.popleft()
+            k = len(out)
+            self._filter_epoch(s, t, e, rx, out)
+            n += 1
+            if live and held is not None and len(out) > k:
+                held.append(rx)
+        if not s.waiting:
+            self._waiting.pop(s.id, None)
+        return n
+
     def poll(self) -> list[Update]:
         """Publish the results of background smoothings that finished (with an executor)."""
         out: list[Update] = []
@@ -307,6 +367,7 @@ class Station:
         for item in self.ingest.flush():
             self._item(item, out)
         for s in self.sondes.values():
+            self._drain(s, out)
             rx = self._last_rx(s)
             tr = s.track
             if tr.landing is None:
@@ -405,6 +466,9 @@ class Station:
         if d.landed:
             self._landed(s, out, rx)
             return
+        if s.waiting:
+            s.waiting.append((t, e, rx, True))   # behind the release's backlog
+            return
         self._filter_epoch(s, t, e, rx, out)
 
     def _start_filter(self, s: SondeState, out: list[Update], rx: float) -> None:
@@ -424,8 +488,14 @@ class Station:
         # the leading epochs still in the aircraft are not free flight (free_flight)
         pending = free_flight([(t, e) for t, e in s.buffer if t >= rel.t_s])
         s.buffer.clear()
-        for t, e in pending:
-            self._filter_epoch(s, t, e, rx, out)
+        if self.filter_slice is None:
+            for t, e in pending:
+                self._filter_epoch(s, t, e, rx, out)
+        elif pending:
+            # the last is the epoch that confirmed the release, received now: live
+            last = len(pending) - 1
+            s.waiting.extend((t, e, rx, i == last) for i, (t, e) in enumerate(pending))
+            self._waiting[s.id] = s
 
     def _filter_epoch(self, s: SondeState, t: float, e: Epoch, rx: float,
                       out: list[Update]) -> None:
@@ -469,6 +539,7 @@ class Station:
         epochs from it. A release the live rules saw at its onset (``data``), at the first
         fix or after a gap stands. True when it replaced it."""
         tr = s.track
+        self._drain(s, out)
         if tr.release is not None and tr.release.detected_by not in _REVISABLE:
             return False          # it stands: the whole track is not read again for it
         found = tr.reexamine(s.log)
@@ -514,6 +585,7 @@ class Station:
 
     def _smooth(self, s: SondeState, until_t_s: float | None, out: list[Update],
                 rx: float) -> None:
+        self._drain(s, out)
         if s.filter is None:
             return
         hist = s.filter.history()

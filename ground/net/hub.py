@@ -83,6 +83,10 @@ log = logging.getLogger(__name__)
 MERGED_PEER = "merged"
 #: Fixes a catching-up core reads per :meth:`HubCore.step`.
 CATCH_UP_BATCH = 50
+#: Epochs of the releases' backlogs filtered per :meth:`HubCore.step` (about 2 ms: the wind
+#: filter takes 0.1-0.2 ms an epoch just after a release; ``ground.station.Station``'s
+#: ``filter_slice``).
+FILTER_SLICE = 10
 #: Fixes :meth:`HubCore.finish` reads between two calls of its ``idle``.
 FINISH_SLICE = 2000
 #: Topics whose parse a hub keeps (a station-sonde pair's fix topic comes 10 times a second).
@@ -106,7 +110,9 @@ class CoreSettings:
     profile bins, the altitude unit of its products, a factory of the impact predictor
     (``ground.predict.LivePredictor``; None: no predictions) and of a filter of the updates
     it can act on (``LivePredictor.sieve``; None: every update goes to it), where smoothings
-    run, and extra entries for the summaries' ``settings``."""
+    run, how much of a release's backlog the wind filter takes per :meth:`HubCore.step`
+    (``filter_slice``, epochs; None: all of it at the release), and extra entries for the
+    summaries' ``settings``."""
 
     sonde: SondeParams = DEFAULT_SONDE
     ground_msl_m: float | None = None
@@ -114,6 +120,7 @@ class CoreSettings:
     make_predictor: Callable[[], Any] | None = None
     predictor_sieve: Callable[[], Callable[[Update], bool]] | None = None
     executor: Executor | None = None
+    filter_slice: int | None = FILTER_SLICE
     settings: dict[str, Any] = field(default_factory=dict)
 
 
@@ -167,6 +174,11 @@ class HubCore:
         self._for_predictors: deque[tuple[SondeCore, Update]] = deque()
         #: owned sondes whose core may have merged fixes yet to read (:meth:`behind`)
         self._lagging: set[str] = set()
+        #: owned sondes whose wind filter has a release's backlog to take, oldest first
+        self._holding: dict[str, None] = {}
+        #: receive times (POSIX s) of fixes whose estimates waited behind a backlog, for
+        #: the edge's latency (:meth:`take_held`)
+        self._held_rx_s: list[float] = []
         #: copies of the fixes of sondes other hubs own, kept as they came (station, payload)
         #: until this hub takes the sonde (module docstring: *parked*)
         self._parked: dict[str, deque[tuple[str, bytes]]] = {}
@@ -313,6 +325,8 @@ class HubCore:
         recs = m.fixes[core.cursor:core.cursor + n]
         core.cursor += len(recs)
         updates = core.station.feed_items(self._item(m.sonde, r) for r in recs)
+        if core.station.behind():
+            self._holding[m.sonde] = None
         return sum(1 for u in updates if u.kind == "estimate")
 
     @staticmethod
@@ -322,7 +336,8 @@ class HubCore:
 
     def _new_core(self, sonde: str) -> SondeCore:
         s = self.settings
-        st = Station(s.sonde, s.ground_msl_m, bin_m=s.bin_m, executor=s.executor)
+        st = Station(s.sonde, s.ground_msl_m, bin_m=s.bin_m, executor=s.executor,
+                     filter_slice=s.filter_slice)
         pred = s.make_predictor() if s.make_predictor is not None else None
         core = SondeCore(sonde, st, pred)
         if pred is not None:
@@ -392,8 +407,16 @@ class HubCore:
         return list(self.cores)
 
     def behind(self) -> int:
-        """Merged fixes the owned cores have yet to read (catching up after a takeover)."""
+        """Merged fixes the owned cores have yet to read (catching up after a takeover),
+        and epochs their wind filters have yet to take (a release's backlog)."""
         n = sum(len(self._parked[s]) for s in self._unparking)
+        for s in list(self._holding):
+            c = self.cores.get(s)
+            k = c.station.behind() if c is not None else 0
+            if k > 0:
+                n += k
+            else:
+                del self._holding[s]
         for s in list(self._lagging):
             if s in self._unparking:
                 continue
@@ -409,7 +432,11 @@ class HubCore:
         """Let cores that are behind read up to ``batch`` fixes in all (one core after the
         other: a takeover of many sondes must not keep the node from its socket - its
         acknowledgements and keepalive - for seconds); returns how many fixes were read
-        (0: every core is caught up)."""
+        (0: every core is caught up). A release's backlog comes first, ``filter_slice``
+        epochs a call (the receive times of the live fixes whose estimates it held back:
+        :meth:`take_held`)."""
+        if self._holding:
+            return self._catch_up_filters()
         n = 0
         for sonde in list(self._unparking):
             n += self._unpark(sonde, batch - n)
@@ -429,6 +456,30 @@ class HubCore:
             if n >= batch:
                 break
         return n
+
+    def _catch_up_filters(self) -> int:
+        budget = self.settings.filter_slice
+        n = 0
+        for sonde in list(self._holding):
+            core = self.cores.get(sonde)
+            if core is None or core.finished:
+                del self._holding[sonde]
+                continue
+            before = core.station.behind()
+            got = core.station.catch_up(None if budget is None else budget - n)
+            self._held_rx_s += got.held_rx_s
+            n += before - core.station.behind()
+            if not core.station.behind():
+                del self._holding[sonde]
+            if budget is not None and n >= budget:
+                break
+        return n
+
+    def take_held(self) -> list[float]:
+        """The receive times (POSIX s) of the fixes whose estimates came out of a
+        release's backlog since the last call (they waited behind it: their latency)."""
+        out, self._held_rx_s = self._held_rx_s, []
+        return out
 
     def poll(self) -> None:
         """Adopt finished background smoothings."""

@@ -372,11 +372,17 @@ class HubNode:
 
     def _chores(self, now: float, slice_s: float, look: bool = True) -> None:
         """Everything but the messages, for about ``slice_s`` (module docstring): a core
-        catching up, the live products and files due (when ``look``: :data:`LOOK_S`), the
-        predictors' updates."""
+        catching up (one step: a takeover's batch of fixes, or a slice of a release's
+        backlog, ``ground.net.hub.FILTER_SLICE`` epochs, about 2 ms), the live products and
+        files due (when ``look``: :data:`LOOK_S`), the predictors' updates."""
         end = time.perf_counter() + slice_s
         if self.core.behind():
             self.core.step()
+            held = self.core.take_held()
+            if held:
+                now_s = time.time()
+                self.result.latency_s += [now_s - rx for rx in held]
+                self.result.latency_rx_s += held
         self._feed_predictors(end, look)
         if look:
             self._products_due(now)

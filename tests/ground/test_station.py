@@ -150,6 +150,58 @@ def test_observers_and_background_smoothing(flight1) -> None:
     assert a.smoothed == b.smoothed and a.live == b.live
 
 
+@pytest.mark.parametrize("every", [1, 7, 10**9])
+def test_a_release_backlog_taken_in_slices_gives_the_same_estimates(flight5, every) -> None:
+    # filter_slice: the release's backlog waits, with the fixes after it, and catch_up
+    # filters 4 epochs a call (every ``every`` chunks; 10**9: never - finish takes it all).
+    # The reference: the station that filters it at once, the same chunks.
+    chunks = mavlink_chunks(flight5, 2)
+    whole = Station(ground_msl_m=0.0)
+    told: list = []
+    whole.subscribe(lambda u: told.append(u.estimate) if u.kind == "estimate" else None)
+    for c in chunks:
+        whole.feed(c)
+    whole.finish()
+    sliced = Station(ground_msl_m=0.0, filter_slice=4)
+    seen: list = []
+    sliced.subscribe(seen.append)
+    held: list[float] = []
+    rx_of_release = None
+    for i, c in enumerate(chunks):
+        for u in sliced.feed(c):
+            if u.kind == "release":
+                rx_of_release = c.rx_time_s
+                # the backlog is waiting: the release made no estimate
+                assert not any(x.kind == "estimate" for x in seen)
+                assert sliced.behind() > 10
+        if i % every == 0:
+            before = sliced.behind()
+            got = sliced.catch_up()
+            assert before - sliced.behind() == min(4, before)
+            assert sum(u.kind == "estimate" for u in got.updates) <= 4
+            held += got.held_rx_s
+    sliced.finish()
+    assert sliced.behind() == 0
+    (a,), (b,) = whole.sondes.values(), sliced.sondes.values()
+    assert a.live == b.live and a.smoothed == b.smoothed
+    assert sliced.profile(b.id) == whole.profile(a.id)
+    # what waited behind the backlog is told, with the receive times of those fixes
+    fix_rx = {c.rx_time_s for c in chunks}
+    # (the first: the fix that confirmed the release, its estimate made from the backlog)
+    assert set(held) <= fix_rx
+    if every < 10**9:
+        assert held[0] == rx_of_release and all(t > rx_of_release for t in held[1:])
+    else:
+        assert held == []          # finish took the backlog: no catch_up told it
+    if every == 1:
+        # 4 epochs a chunk against one new epoch a chunk: the backlog is gone in a few
+        # seconds, and no more than those seconds' fixes waited
+        assert 0 < len(held) < 30
+    assert [u.estimate for u in seen if u.kind == "estimate"] == told
+    with pytest.raises(ValueError, match="filter_slice"):
+        Station(filter_slice=0)
+
+
 def _corrupt(chunks: list[Chunk], rng: np.random.Generator) -> list[Chunk]:
     out = []
     for i, c in enumerate(chunks):

@@ -22,7 +22,7 @@ from ground.net.codec import (
     hub_presence_topic,
     sonde_topic,
 )
-from ground.net.hub import CoreSettings, HubCore, owner
+from ground.net.hub import FILTER_SLICE, CoreSettings, HubCore, owner
 from ground.net.merge import SondeMerge, Verdict
 from ground.net.node import BEHIND_S, HUB_EXPIRY_S, HubNode, HubOptions
 from ground.predict import LivePredictor, PredictConfig
@@ -137,6 +137,48 @@ def test_a_dead_hubs_sondes_go_to_the_live_one_and_end_the_same(recorded, solo) 
     assert b.counters["parked"] > 0 and b.behind() == 0
     assert b.counters["fixes_in"] == solo.counters["fixes_in"]
     assert products(b) == products(solo)
+
+
+def test_a_release_backlog_is_filtered_between_the_messages_and_ends_the_same(
+        recorded, solo) -> None:
+    """The node calls ``step()`` once per pass of its loop. A release's backlog (the fixes
+    since the release, waiting for the filter when the release is seen: 6 epochs of these
+    drops) is taken ``filter_slice`` epochs a step between the messages (2 here; the hub's
+    FILTER_SLICE is for 10 Hz sondes), not in the release's message. Reference: a core that
+    filters it at once (``filter_slice=None``) - the same products."""
+    msgs = messages(recorded)
+
+    def drive(filter_slice):
+        releases: list = []
+        core = HubCore("solo", "chutewind",
+                       dataclasses.replace(settings_core(), filter_slice=filter_slice),
+                       on_core=lambda s, c: c.station.subscribe(
+                           lambda u: releases.append(u) if u.kind == "release" else None))
+        core.set_listening(T0_UTC_S - 100.0)
+        at_release, held, slices = [], [], []
+        for topic, payload in msgs:
+            n = len(releases)
+            got = core.receive(topic, payload)
+            if len(releases) > n:
+                at_release.append(got.estimates)
+            if core.behind():
+                slices.append(core.step())
+            held += core.take_held()
+            while core.predictions_due():
+                core.predict_next()
+        core.finish()
+        return core, at_release, held, slices
+
+    whole, at_once, none_held, _ = drive(None)
+    sliced, at_release, held, slices = drive(2)
+    assert len(at_once) == len(at_release) == 2          # the two drops
+    assert min(at_once) > 2 and at_release == [0, 0]
+    assert none_held == [] and max(slices) == 2
+    # the live fixes that came while a backlog waited: told, by their receive times
+    rx = {json.loads(p)["rx_s"] for _, p in msgs}
+    assert held and set(held) <= rx
+    assert products(sliced) == products(whole) == products(solo)
+    assert CoreSettings().filter_slice == FILTER_SLICE       # the hub's default: sliced
 
 
 def test_a_hub_that_joined_late_takes_no_sonde_it_heard_only_part_of(recorded) -> None:
