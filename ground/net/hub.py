@@ -457,6 +457,10 @@ class HubCore:
                 break
         return n
 
+    def filters_behind(self) -> bool:
+        """Whether a release's backlog waits for an owned sonde's wind filter."""
+        return bool(self._holding)
+
     def _catch_up_filters(self) -> int:
         budget = self.settings.filter_slice
         n = 0

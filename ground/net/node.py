@@ -95,6 +95,10 @@ BEHIND_S = 2.0
 #: one of them may take longer.
 CHORES_BUSY_S = 0.002
 CHORES_IDLE_S = 0.02
+#: Messages read per pass of the loop while a release's backlog waits (else
+#: ``protocol.links.mqtt.READ_BATCH``, 256): a slice of it (about 2 ms) after every 64
+#: messages (about 13 ms of reading) when they keep the thread busy.
+BACKLOG_READ_BATCH = 64
 #: Seconds between two looks at the owned sondes - finished background smoothings, live
 #: products and files due (each goes over every owned sonde: done on every pass of the
 #: loop, a hub that keeps up would pay it for every message).
@@ -239,6 +243,7 @@ class HubNode:
         self._client.on_message = self._on_message
         self._client.on_publish = self._on_publish
         self._loop = ClientLoop(self._client, spec, HUB_CLIENT)
+        self._read_batch = self._loop.read_batch
         #: ``after_end``: messages that came while the hub finished its sondes (not taken)
         self.counters: dict[str, int] = {"connects": 0, "disconnects": 0, "refused": 0,
                                          "after_end": 0}
@@ -328,6 +333,8 @@ class HubNode:
         next_progress = time.monotonic() + self.progress_interval_s
         try:
             while not self._stop:
+                self._loop.read_batch = BACKLOG_READ_BATCH if self.core.filters_behind() \
+                    else self._read_batch
                 read = self._loop.run_once(0.0 if self._chores_waiting() else 0.05)
                 now = time.monotonic()
                 pacer.tick()
