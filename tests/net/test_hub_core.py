@@ -161,6 +161,8 @@ def test_a_release_backlog_is_filtered_between_the_messages_and_ends_the_same(
             got = core.receive(topic, payload)
             if len(releases) > n:
                 at_release.append(got.estimates)
+                # what the node reads fewer messages a pass for (BACKLOG_READ_BATCH)
+                assert core.filters_behind() is (filter_slice is not None)
             if core.behind():
                 slices.append(core.step())
             held += core.take_held()
@@ -174,6 +176,7 @@ def test_a_release_backlog_is_filtered_between_the_messages_and_ends_the_same(
     assert len(at_once) == len(at_release) == 2          # the two drops
     assert min(at_once) > 2 and at_release == [0, 0]
     assert none_held == [] and max(slices) == 2
+    assert not sliced.filters_behind() and not whole.filters_behind()
     # the live fixes that came while a backlog waited: told, by their receive times
     rx = {json.loads(p)["rx_s"] for _, p in msgs}
     assert held and set(held) <= rx
