@@ -322,7 +322,7 @@ class Station:
 
     def catch_up(self, limit: int | None = None) -> CatchUp:
         """Filter up to ``limit`` waiting epochs (default ``filter_slice``; all when
-        neither), the sonde released first first; publishes the updates."""
+        neither), oldest release first; publishes the updates."""
         limit = limit if limit is not None else self.filter_slice
         out: list[Update] = []
         held: list[float] = []
