@@ -169,10 +169,11 @@ class LiveBins:
 
 @dataclass(frozen=True, kw_only=True)
 class CatchUp:
-    """What :meth:`Station.catch_up` did: the updates (published), and the receive times
-    (link clock, s) of the live epochs among them whose estimates waited behind a release's
-    backlog - their latency is the wait."""
+    """What :meth:`Station.catch_up` did: the epochs it filtered, the updates (published),
+    and the receive times (link clock, s) of the live epochs among them whose estimates
+    waited behind a release's backlog - their latency is the wait."""
 
+    filtered: int
     updates: list[Update]
     held_rx_s: list[float]
 
@@ -331,7 +332,7 @@ class Station:
             n += self._drain(s, out, None if limit is None else limit - n, held)
             if limit is not None and n >= limit:
                 break
-        return CatchUp(updates=self._publish(out), held_rx_s=held)
+        return CatchUp(filtered=n, updates=self._publish(out), held_rx_s=held)
 
     def _drain(self, s: SondeState, out: list[Update], limit: int | None = None,
                held: list[float] | None = None) -> int:

@@ -469,10 +469,9 @@ class HubCore:
             if core is None or core.finished:
                 del self._holding[sonde]
                 continue
-            before = core.station.behind()
             got = core.station.catch_up(None if budget is None else budget - n)
             self._held_rx_s += got.held_rx_s
-            n += before - core.station.behind()
+            n += got.filtered
             if not core.station.behind():
                 del self._holding[sonde]
             if budget is not None and n >= budget:

@@ -97,7 +97,8 @@ CHORES_BUSY_S = 0.002
 CHORES_IDLE_S = 0.02
 #: Messages read per pass of the loop while a release's backlog waits (else
 #: ``protocol.links.mqtt.READ_BATCH``, 256): a slice of it (about 2 ms) after every 64
-#: messages (about 13 ms of reading) when they keep the thread busy.
+#: messages (about 13 ms of reading, at the hub's 0.2 ms a copy) when they keep the thread
+#: busy.
 BACKLOG_READ_BATCH = 64
 #: Seconds between two looks at the owned sondes - finished background smoothings, live
 #: products and files due (each goes over every owned sonde: done on every pass of the

@@ -177,7 +177,7 @@ def test_a_release_backlog_taken_in_slices_gives_the_same_estimates(flight5, eve
         if i % every == 0:
             before = sliced.behind()
             got = sliced.catch_up()
-            assert before - sliced.behind() == min(4, before)
+            assert before - sliced.behind() == got.filtered == min(4, before)
             assert sum(u.kind == "estimate" for u in got.updates) <= 4
             held += got.held_rx_s
     sliced.finish()
