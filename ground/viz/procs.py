@@ -36,6 +36,12 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 #: Niceness a hub's helper process adds to itself (:func:`helper_of_the_parent`): its
 #: predictions and smoothings wait, the hub's reading of the messages comes first.
 HELPER_NICE = 10
+#: The Linux scheduling policy a hub's helper process takes (:func:`helper_of_the_parent`;
+#: None where the platform has none): ``SCHED_IDLE`` runs it only on a core nothing else
+#: wants, and a waking hub takes the core from it at once. A niced process still took a
+#: share: with the landings' smoothings and predictions running, the hub's thread waited
+#: for a core 250-400 ms of each second (``/proc/PID/schedstat``, docs/network.md).
+HELPER_POLICY: int | None = getattr(os, "SCHED_IDLE", None)
 
 
 @contextlib.contextmanager
@@ -61,19 +67,24 @@ def stop_signals_ignored_by_children() -> Iterator[None]:
             signal.signal(s, h)
 
 
-def helper_of_the_parent(nice: int = HELPER_NICE) -> None:
+def helper_of_the_parent(nice: int = HELPER_NICE, policy: int | None = HELPER_POLICY
+                         ) -> None:
     """In a helper process (a hub's prediction worker, its smoothing pool), first thing:
     ignore :data:`STOP_SIGNALS` - the parent handles them and then finishes with the
-    helper's help - die with the parent (SIGKILL: SIGTERM is ignored), and add ``nice`` to
-    its niceness (``os.nice``; where that is not allowed it runs at the parent's). It covers
-    a start outside the main thread, where :func:`stop_signals_ignored_by_children` cannot
-    be arranged."""
+    helper's help - die with the parent (SIGKILL: SIGTERM is ignored), add ``nice`` to its
+    niceness (``os.nice``) and take the scheduling ``policy`` (:data:`HELPER_POLICY`;
+    ``os.sched_setscheduler``, which needs no privilege to lower a process); where either is
+    not allowed it keeps the parent's. It covers a start outside the main thread, where
+    :func:`stop_signals_ignored_by_children` cannot be arranged."""
     for s in STOP_SIGNALS:
         signal.signal(s, signal.SIG_IGN)
     die_with_parent(signal.SIGKILL)
     if nice:
         with contextlib.suppress(OSError):
             os.nice(nice)
+    if policy is not None:
+        with contextlib.suppress(OSError, AttributeError):
+            os.sched_setscheduler(0, policy, os.sched_param(0))
 
 
 def terminate(proc: subprocess.Popen, timeout_s: float = 5.0) -> None:
@@ -90,5 +101,6 @@ def terminate(proc: subprocess.Popen, timeout_s: float = 5.0) -> None:
 
 
 __all__ = ["DEFAULT_VIEWER_PORT", "DEFAULT_WEB_GRPC_PORT", "DEFAULT_WEB_PORT", "HELPER_NICE",
+           "HELPER_POLICY",
            "STOP_SIGNALS", "die_with_parent", "helper_of_the_parent",
            "stop_signals_ignored_by_children", "terminate"]

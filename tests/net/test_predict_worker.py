@@ -15,7 +15,7 @@ from ground.net.predict_worker import PredictionWorker, RemotePredictor
 from ground.predict import LivePredictor, PredictConfig
 from ground.products import json_text
 from ground.sonde import DEFAULT_SONDE
-from ground.viz.procs import HELPER_NICE
+from ground.viz.procs import HELPER_NICE, HELPER_POLICY
 from tests.support.net import T0_UTC_S, messages
 
 #: the predictor of tests/net/test_hub_core.py, as a picklable factory (it is made in the
@@ -61,9 +61,10 @@ def test_predictions_in_a_worker_process_end_equal_to_in_process_ones(recorded) 
     w = PredictionWorker(MAKE).start()
     try:
         got = run_core(shuffled, w.new_predictor, w, sieve=LivePredictor.sieve)
-        # the worker runs below the hub's priority
+        # the worker runs below the hub's priority, under the idle policy (Linux)
         assert os.getpriority(os.PRIO_PROCESS, w._proc.pid) == min(
             os.getpriority(os.PRIO_PROCESS, 0) + HELPER_NICE, 19)
+        assert os.sched_getscheduler(w._proc.pid) == os.SCHED_IDLE == HELPER_POLICY
         proxies = [c.predictor for c in got.cores.values()]
         assert all(isinstance(p, RemotePredictor) for p in proxies)
         # every update sent was read, none is waiting, nothing failed
@@ -84,12 +85,17 @@ def test_predictions_in_a_worker_process_end_equal_to_in_process_ones(recorded) 
 
 def test_the_hubs_smoothing_pool_runs_below_its_priority() -> None:
     """The smoothings of sondes landing together must not take the cores from the hub's
-    reading (docs/network.md): the pool's process runs HELPER_NICE below the hub."""
+    reading (docs/network.md): the pool's process runs HELPER_NICE below the hub, under
+    SCHED_IDLE (Linux: a core only when nothing else wants it), while the hub keeps its
+    own policy."""
     from tools.cmd_hub import smoothing_pool
 
     pool = smoothing_pool()
     try:
         got = pool.submit(os.getpriority, os.PRIO_PROCESS, 0).result(timeout=60)
+        policy = pool.submit(os.sched_getscheduler, 0).result(timeout=60)
     finally:
         pool.shutdown()
     assert got == min(os.getpriority(os.PRIO_PROCESS, 0) + HELPER_NICE, 19)
+    assert policy == os.SCHED_IDLE == HELPER_POLICY
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER
