@@ -37,7 +37,10 @@ Figures, per run (2 hubs, then 1 hub, the same receptions):
   against the newest fix, which adds the time between predictions) and its prediction
   worker's CPU (``prediction_worker.cpu_s``, the whole run);
 - baselines in the same run: the replay's own lateness against the recorded pace (how late
-  this machine let it send), and the machine's load average.
+  this machine let it send), the machine's load average, and the CPU time the virtual
+  machine's host took from it during the replay (``steal``, ``/proc/stat``), second by
+  second beside each hub's p99 of that second (``seconds``: how many seconds went over
+  the target, and how many of those lost at least a tenth of the two cores to the host).
 
 Prints and writes JSON (default ``benchmarks/results/bench_hub.json``)::
 
@@ -75,6 +78,9 @@ WIND = LinearShear(0.0, 3.0, -1.0, 0.004, 0.002)
 RADIOS = {"north": (0.02, 0.05, 0.01), "east": (0.03, 0.10, 0.02), "south": (0.05, 0.20, 0.05)}
 T0_UTC_S = 1_750_000_000.0
 LATENCY_TARGET_MS = 50.0
+#: CPU seconds in one second of wall clock that the virtual machine's host took (``steal``)
+#: from which that second counts as disturbed: a tenth of two cores.
+STEAL_DISTURBED_CPU_S = 0.2
 
 
 def flights(n: int, rate_hz: float, alt_min_m: float, alt_max_m: float, stagger_s: float,
@@ -132,6 +138,67 @@ def process_cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+class StealSampler:
+    """The CPU time this virtual machine's host took from it (Linux ``/proc/stat``, the
+    ``cpu`` line's 8th value, ``steal``: time a virtual CPU wanted to run and the host ran
+    something else), read every ``period_s`` in a thread from :meth:`start` to :meth:`stop`.
+    On a machine without a host (or a kernel without the figure) it stays 0."""
+
+    def __init__(self, period_s: float = 0.25) -> None:
+        import threading
+
+        self.period_s = period_s
+        self.samples: list[tuple[float, float]] = []      # (time.time(), CPU s stolen so far)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="steal", daemon=True)
+
+    @staticmethod
+    def stolen_s() -> float:
+        fields = Path("/proc/stat").read_text().split("\n", 1)[0].split()
+        return int(fields[8]) / os.sysconf("SC_CLK_TCK") if len(fields) > 8 else 0.0
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            self.samples.append((time.time(), self.stolen_s()))
+            self._stop.wait(self.period_s)
+
+    def start(self) -> StealSampler:
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join()
+        self.samples.append((time.time(), self.stolen_s()))
+
+    def total_s(self) -> float:
+        return self.samples[-1][1] - self.samples[0][1] if len(self.samples) > 1 else 0.0
+
+    def per_second(self, t0_s: float, n: int) -> list[float]:
+        """CPU s stolen in each of the ``n`` seconds from ``t0_s`` (time.time()),
+        interpolated between the samples."""
+        if len(self.samples) < 2:
+            return [0.0] * n
+        t, c = np.array(self.samples).T
+        edges = np.interp(t0_s + np.arange(n + 1), t, c)
+        return [round(float(x), 3) for x in np.diff(edges)]
+
+
+def disturbed(per_hub_seconds: dict, steal: StealSampler) -> dict:
+    """Per hub, its seconds whose p99 was over the target and how many of them the host took
+    at least :data:`STEAL_DISTURBED_CPU_S` of CPU in, against the seconds so disturbed."""
+    t0, p99 = per_hub_seconds.get("t0_unix_s"), per_hub_seconds.get("p99_ms") or []
+    if t0 is None:
+        return {"seconds": 0}
+    st = steal.per_second(t0, len(p99))
+    over = [i for i, v in enumerate(p99) if v is not None and v > LATENCY_TARGET_MS]
+    dist = [i for i, v in enumerate(st) if v >= STEAL_DISTURBED_CPU_S]
+    return {"seconds": len(p99), "seconds_over_target": len(over),
+            "seconds_disturbed": len(dist),
+            "seconds_over_target_disturbed": len(set(over) & set(dist)),
+            "stolen_cpu_s": st}
+
+
 def children_cpu_s(pid: int) -> float:
     """The CPU time so far of a process's descendants (s): a hub's prediction worker and
     smoothing process (Linux ``/proc/PID/task/TID/children``)."""
@@ -167,7 +234,9 @@ def run(messages: list[Recorded], n_hubs: int, folder: Path, predict_every_s: fl
         span_s = max(messages[-1].t_s - messages[0].t_s, 1e-9)
         print(f"  {n_hubs} hub(s): replaying {len(messages)} messages ({span_s:.0f} s, "
               f"{len(messages) / span_s:.0f} copies/s) ...", flush=True)
+        steal = StealSampler().start()
         st = rep.run(messages, timeout_s=30.0)
+        steal.stop()
         rep_cpu = time.process_time() - rep_cpu0
         replay_cpu = {"load_generator_s": round(rep_cpu, 2),
                       "broker_s": round(process_cpu_s(broker.proc.pid) - broker_cpu0, 2),
@@ -175,7 +244,8 @@ def run(messages: list[Recorded], n_hubs: int, folder: Path, predict_every_s: fl
                                  for (p, _), c in zip(hubs, hub_cpu0, strict=True)],
                       "hub_workers_s": [round(children_cpu_s(p.pid) - c, 2)
                                         for (p, _), c in zip(hubs, kids_cpu0, strict=True)],
-                      "wall_s": round(st.wall_s, 2), "load_avg_1min": os.getloadavg()[0]}
+                      "wall_s": round(st.wall_s, 2), "load_avg_1min": os.getloadavg()[0],
+                      "stolen_by_host_s": round(steal.total_s(), 2)}
         print(f"  replay done in {st.wall_s:.1f} s: sent {st.sent}, acked {st.acked}, lateness "
               f"p99 {percentiles_ms(st.lateness_s)['p99_ms']} ms; CPU meanwhile: load "
               f"generator {rep_cpu:.1f} s ({1e6 * rep_cpu / max(st.sent, 1):.0f} us per message), "
@@ -183,7 +253,8 @@ def run(messages: list[Recorded], n_hubs: int, folder: Path, predict_every_s: fl
               + ", ".join(f"{c:.1f} s (+{k:.1f} s in its prediction and smoothing "
                           "processes)" for c, k in zip(replay_cpu["hubs_s"],
                                                        replay_cpu["hub_workers_s"], strict=True))
-              + f"; load average {os.getloadavg()[0]:.1f}", flush=True)
+              + f"; load average {os.getloadavg()[0]:.1f}; CPU taken by the host (steal) "
+              f"{steal.total_s():.1f} s", flush=True)
         rep.close()
         for p, _ in hubs:
             p.stdin.close()                  # the hubs stop once the stations are offline
@@ -232,6 +303,8 @@ def run(messages: list[Recorded], n_hubs: int, folder: Path, predict_every_s: fl
                          "fixes_per_s": round(fixes_here / max(st.wall_s, 1e-9), 1),
                          "latency": rec["latency"],
                          "latency_by_phase": rec.get("latency_by_phase"),
+                         "latency_by_second": rec.get("latency_by_second"),
+                         "seconds": disturbed(rec.get("latency_by_second") or {}, steal),
                          "latency_to_arrival": rec["latency_to_arrival"],
                          "takeovers": rec["takeovers"],
                          "disconnects": rec["connection"].get("disconnects", 0),
@@ -326,6 +399,13 @@ def main() -> int:
                       f"{h['hub']} {h['latency_by_phase']['first']['p99_ms']}/"
                       f"{h['latency_by_phase']['after']['p99_ms']} ms" for h in res["per_hub"]),
                   flush=True)
+            print(f"  seconds whose p99 was over {LATENCY_TARGET_MS:g} ms / of them with at "
+                  f"least {STEAL_DISTURBED_CPU_S:g} CPU s taken by the host / seconds so "
+                  "disturbed: " + ", ".join(
+                      f"{h['hub']} {h['seconds'].get('seconds_over_target', 0)}/"
+                      f"{h['seconds'].get('seconds_over_target_disturbed', 0)}/"
+                      f"{h['seconds'].get('seconds_disturbed', 0)} of "
+                      f"{h['seconds']['seconds']}" for h in res["per_hub"]), flush=True)
             print("  predictions behind the fixes (lag, data s, p50/p99; age of the newest "
                   "sonde prediction, p50/p99): " + ", ".join(
                       f"{h['hub']} {_s(h['prediction_lag'], 'p50_ms')}/"

@@ -133,6 +133,22 @@ def latency_by_phase(rx_s: list[float], latency_s: list[float]) -> dict[str, Any
             "after": percentiles_ms(after)}
 
 
+def latency_by_second(rx_s: list[float], latency_s: list[float]) -> dict[str, Any]:
+    """The latency's p99 (:func:`ground.session.percentiles_ms`, ms; None for a second
+    without samples) and sample count per second of receive time from the first sample
+    (``t0_unix_s``, POSIX s): where in a run its tail was, to set beside what the machine
+    did then (``benchmarks/bench_hub.py`` sets the CPU its host took beside it)."""
+    if not rx_s:
+        return {"t0_unix_s": None, "p99_ms": [], "n": []}
+    t0 = min(rx_s)
+    per: dict[int, list[float]] = {}
+    for t, v in zip(rx_s, latency_s, strict=True):
+        per.setdefault(int(t - t0), []).append(v)
+    stats = [percentiles_ms(per.get(i, [])) for i in range(max(per) + 1)]
+    return {"t0_unix_s": round(t0, 3), "p99_ms": [x["p99_ms"] for x in stats],
+            "n": [x["n"] for x in stats]}
+
+
 @dataclass(frozen=True, kw_only=True)
 class HubOptions:
     """``name`` this hub (unique among the hubs); ``flight_dir`` where its products go
@@ -656,6 +672,7 @@ class HubNode:
             "stopped_by": res.stopped_by, "pid": os.getpid(),
             "latency": percentiles_ms(res.latency_s),
             "latency_by_phase": latency_by_phase(res.latency_rx_s, res.latency_s),
+            "latency_by_second": latency_by_second(res.latency_rx_s, res.latency_s),
             "latency_to_arrival": percentiles_ms(res.transit_s),
             "predictions_behind_max": res.predictions_behind_max,
             "prediction_lag": percentiles_ms(res.prediction_lag_s),

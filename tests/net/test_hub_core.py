@@ -309,6 +309,19 @@ def test_latency_by_phase_splits_the_first_seconds_of_estimates_off() -> None:
     assert latency_by_phase([], [])["first"]["n"] == 0
 
 
+def test_latency_by_second_gives_each_second_its_own_p99() -> None:
+    """``hub.json``'s ``latency_by_second``: per whole second of receive time from the first
+    sample, the nearest-rank p99 (of 100 samples: the 99th smallest) and the count; a second
+    without samples has none (None, 0)."""
+    from ground.net.node import latency_by_second
+
+    rx = [50.0 + i / 100 for i in range(100)] + [52.2, 52.9]
+    lat = [i / 1000 for i in range(1, 101)] + [0.5, 0.004]
+    got = latency_by_second(rx, lat)
+    assert got == {"t0_unix_s": 50.0, "p99_ms": [99.0, None, 500.0], "n": [100, 0, 2]}
+    assert latency_by_second([], []) == {"t0_unix_s": None, "p99_ms": [], "n": []}
+
+
 def test_the_hub_counts_the_broker_s_answers_to_what_it_published() -> None:
     """``hub.json``'s ``published`` is what was handed to paho; ``acknowledged`` and
     ``refused`` are the broker's answers to the QoS 1 ones, per kind (MQTT 5 PUBACK reason
