@@ -9,7 +9,10 @@ thresholds are those its QC files record (``WindErrorLow`` 0.6 m/s below 10 km,
 from __future__ import annotations
 
 import math
+import sys
+from pathlib import Path
 
+import numpy as np
 import pytest
 
 from ground.wind.profile import ProfileRow
@@ -51,3 +54,29 @@ def test_a_real_drop_as_plain_gps_keeps_its_profile_and_an_honest_sigma(data_dir
     assert r.rms_ms <= 0.40
     assert r.rms_ms < r.gps_velocity_rms_ms                # the lag correction helps
     assert r.within_2sigma >= 0.85 and r.max_err_over_sigma < 5.0
+
+
+def test_the_velocity_spectra_show_a_swing_and_not_a_glitch():
+    """benchmarks/velocity_spectra.py, on velocities made here: a sonde swinging at 0.5 Hz
+    (a 1 m pendulum: 2 pi sqrt(1 / 9.81) = 2.0 s) with 0.5 m/s of amplitude over white GPS
+    noise of 0.1 m/s puts its band (0.5-0.6 Hz) above both neighbours by far more than the
+    noise's scatter; the same noise with isolated 30 m/s glitches (lines a QC removes) has
+    the glitches replaced, counted, and no band stands out."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    import velocity_spectra as vs
+
+    rng = np.random.default_rng(3)
+    dt = 0.25
+    t = np.arange(0.0, 600.0, dt)
+    noise = lambda: 0.1 * rng.standard_normal(t.size)  # noqa: E731
+    swing = 0.5 * np.sin(2 * np.pi * 0.55 * t)
+    n, dens = vs.band_densities(dt, 5.0 + swing + noise(), 2.0 + noise(), 2.0)
+    i = vs.BANDS_HZ.index(0.5)
+    assert n == 0
+    assert dens[i] > 20 * dens[i - 1] and dens[i] > 20 * dens[i + 1]
+    east = noise()
+    east[::97] += 30.0
+    n, dens = vs.band_densities(dt, east, noise(), 2.0)
+    assert n == len(east[::97])
+    # white noise of 0.1 m/s per component: 2 x 0.01 / (fs / 2) = 0.01 m^2/s^2/Hz, flat
+    assert all(0.5 * 0.01 < d < 2 * 0.01 for d in dens)
