@@ -38,9 +38,10 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 HELPER_NICE = 10
 #: The Linux scheduling policy a hub's helper process takes (:func:`helper_of_the_parent`;
 #: None where the platform has none): ``SCHED_IDLE`` runs it only on a core nothing else
-#: wants, and a waking hub takes the core from it at once. A niced process still took a
-#: share: with the landings' smoothings and predictions running, the hub's thread waited
-#: for a core 250-400 ms of each second (``/proc/PID/schedstat``, docs/network.md).
+#: wants, and a waking hub takes the core from it at once. A niced process still gets a
+#: share of a core against the hub: through the releases and landings of 100 sondes the
+#: hub's thread waited for a core about a quarter of each second with niced helpers, a
+#: sixth with these (``/proc/PID/schedstat``; docs/network.md).
 HELPER_POLICY: int | None = getattr(os, "SCHED_IDLE", None)
 
 
