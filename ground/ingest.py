@@ -20,7 +20,8 @@ The decision is made once per stream. Every decoded object becomes an :class:`It
 - AVAPS: the sonde serial number on each data line (a D-file can hold lines of another sonde
   heard on the same channel: that is a second sonde);
 - NMEA and UBX: one sonde per stream, named by the peer (``"127.0.0.1:40001"``,
-  ``"/dev/pts/3"``), or ``"nmea"`` for a stream without a peer name (a file).
+  ``"/dev/pts/3"``), or for a stream without a peer name (a file) ``"nmea"`` - ``"ubx"``
+  when its first telemetry is UBX.
 
 Nothing here raises on input: bytes a decoder cannot use are counted by the decoder, and a
 link with more than ``max_streams`` peers has the extra peers' bytes dropped and counted
@@ -60,8 +61,10 @@ log = logging.getLogger(__name__)
 KIND_AVAPS = "avaps"
 #: Stream kinds a :class:`StreamDecoder` can settle on.
 STREAM_KINDS = (KIND_NMEA, KIND_UBX, KIND_MAVLINK, KIND_TLOG, KIND_AVAPS, KIND_NET)
-#: Sonde key of an NMEA or UBX stream whose peer has no name (a file source).
+#: Sonde key of an NMEA stream whose peer has no name (a file source).
 UNNAMED_NMEA_SONDE = "nmea"
+#: Sonde key of such a stream whose first telemetry is UBX (a u-blox receiver's file).
+UNNAMED_UBX_SONDE = "ubx"
 #: Longest AVAPS line kept while waiting for its end (a D-file line is about 170 characters).
 AVAPS_MAX_LINE = 1024
 
@@ -183,6 +186,8 @@ class StreamDecoder:
 
     def _start(self, kind: str) -> None:
         self.kind = kind
+        if kind == KIND_UBX and self.nmea_source == UNNAMED_NMEA_SONDE:
+            self.nmea_source = UNNAMED_UBX_SONDE
         if kind == KIND_AVAPS:
             self.inner = AvapsStreamDecoder()
         elif kind == KIND_NET:

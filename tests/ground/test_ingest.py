@@ -9,7 +9,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ground.ingest import KIND_AVAPS, UNNAMED_NMEA_SONDE, AvapsStreamDecoder, Ingest, detect_kind
+from ground.ingest import (
+    KIND_AVAPS,
+    UNNAMED_NMEA_SONDE,
+    UNNAMED_UBX_SONDE,
+    AvapsStreamDecoder,
+    Ingest,
+    detect_kind,
+)
 from ground.sources.avaps import read_dfile
 from ground.sources.files import detect_source_file, open_source
 from ground.synthetic import FlightPlan, fly, mavlink_chunks, nmea_chunks
@@ -57,6 +64,21 @@ def test_nmea_without_peer_name(flight) -> None:
     for c in nmea_chunks(flight):
         items += ing.feed(c)
     assert {i.sonde for i in _epochs(items)} == {UNNAMED_NMEA_SONDE}
+
+
+def test_ubx_without_peer_name_is_named_ubx(data_dir) -> None:
+    """A file of a u-blox receiver's UBX (pyubx2's NAV capture, tests/data/SOURCES.md) is a
+    sonde named ``ubx``, not ``nmea``; a stream whose first telemetry is NMEA keeps
+    ``nmea`` whatever follows (one name per stream, settled at its start)."""
+    data = (data_dir / "ubx" / "pygpsdata-NAV.log").read_bytes()
+    ing = Ingest()
+    eps = _epochs(ing.feed(Chunk(data, 1.0, "")) + ing.flush())
+    assert eps and {i.sonde for i in eps} == {UNNAMED_UBX_SONDE} and UNNAMED_UBX_SONDE == "ubx"
+    assert ing.snapshot()["decoders"][""]["kind"] == "ubx"
+    ing = Ingest()
+    gga = b"$GPGGA,120000.00,3500.0000,N,07900.0000,W,1,08,0.9,600.0,M,-33.0,M,,*5F\r\n"
+    eps = _epochs(ing.feed(Chunk(gga + data, 1.0, "")) + ing.flush())
+    assert {i.sonde for i in eps} == {UNNAMED_NMEA_SONDE}
 
 
 def test_mavlink_sondes_by_system_id_across_peers(flight) -> None:
