@@ -58,6 +58,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -145,8 +146,6 @@ class StealSampler:
     On a machine without a host (or a kernel without the figure) it stays 0."""
 
     def __init__(self, period_s: float = 0.25) -> None:
-        import threading
-
         self.period_s = period_s
         self.samples: list[tuple[float, float]] = []      # (time.time(), CPU s stolen so far)
         self._stop = threading.Event()

@@ -164,16 +164,19 @@ def detect_kind(prefix: bytes, final: bool = False) -> str | None:
 class StreamDecoder:
     """The decoder of one stream: kind detection, then NMEA / MAVLink / tlog / AVAPS decoding.
 
-    ``nmea_source`` names the NMEA sonde of this stream. Until the kind is known at most
+    ``nmea_source`` names the NMEA or UBX sonde of this stream; None for a stream without a
+    name (a file), which is named by its kind once that is known (:data:`UNNAMED_NMEA_SONDE`,
+    :data:`UNNAMED_UBX_SONDE`). Until the kind is known at most
     ``probe_limit`` bytes are held; older bytes are dropped and counted ``undetected_bytes``.
     Never raises on input.
     """
 
-    def __init__(self, peer: str, nmea_source: str, clock: Clock | None = None, *,
+    def __init__(self, peer: str, nmea_source: str | None, clock: Clock | None = None, *,
                  probe_limit: int = 8192, kind: str | None = None,
                  signing_key: bytes | None = None) -> None:
         self.peer = peer
-        self.nmea_source = nmea_source
+        self.nmea_source = nmea_source or ""
+        self._unnamed = nmea_source is None
         self._clock = clock
         self.signing_key = signing_key
         self.probe_limit = max(int(probe_limit), 2 * MAX_FRAME_LEN)
@@ -186,8 +189,8 @@ class StreamDecoder:
 
     def _start(self, kind: str) -> None:
         self.kind = kind
-        if kind == KIND_UBX and self.nmea_source == UNNAMED_NMEA_SONDE:
-            self.nmea_source = UNNAMED_UBX_SONDE
+        if self._unnamed:
+            self.nmea_source = UNNAMED_UBX_SONDE if kind == KIND_UBX else UNNAMED_NMEA_SONDE
         if kind == KIND_AVAPS:
             self.inner = AvapsStreamDecoder()
         elif kind == KIND_NET:
@@ -339,8 +342,8 @@ class Ingest:
         if dec is None:
             if len(self.streams) >= self.max_streams and not self._evict_undetected():
                 return None
-            source = peer if peer else UNNAMED_NMEA_SONDE
-            dec = self.streams[peer] = StreamDecoder(peer, source, self._clock, kind=self._kind,
+            dec = self.streams[peer] = StreamDecoder(peer, peer or None, self._clock,
+                                                     kind=self._kind,
                                                      signing_key=self.signing_key)
             self.stream_sondes[peer] = {}
             log.info("new stream %r", peer)
