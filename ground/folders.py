@@ -10,6 +10,38 @@ import os
 import time
 from pathlib import Path
 
+#: The files of a flight folder (docs/ground.md): the station's raw log, fixes, binned
+#: profile, summary and run record, the emulator's truth (``chutewind fly``), the review
+#: recording (``chutewind review``).
+RAWLOG_NAME = "raw.cwlog"
+FIXES_NAME = "fixes.csv"
+PROFILE_NAME = "profile.csv"
+SUMMARY_NAME = "summary.json"
+RUN_NAME = "run.json"
+TRUTH_NAME = "truth.json"
+REVIEW_NAME = "review.rrd"
+
+
+def make_folder(path: str | os.PathLike) -> Path:
+    """Create the folder ``path`` and its parents (nothing if it is one already); returns it.
+    GroundError naming it and why it cannot be made - a file in its place or above it,
+    permissions."""
+    from ground.errors import GroundError
+
+    p = Path(path)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError) as exc:
+        q = p
+        while not q.exists() and q != q.parent:
+            q = q.parent
+        raise GroundError(f"cannot create folder {p}: {q} is a file, not a folder",
+                          data=str(p)) from exc
+    except OSError as exc:
+        raise GroundError(f"cannot create folder {p}: {exc.strerror or exc}",
+                          data=str(p)) from exc
+    return p
+
 
 def default_flight_dir(root: str | os.PathLike = "flights", now_unix: float | None = None
                        ) -> Path:
@@ -24,4 +56,5 @@ def default_flight_dir(root: str | os.PathLike = "flights", now_unix: float | No
     return p
 
 
-__all__ = ["default_flight_dir"]
+__all__ = ["FIXES_NAME", "PROFILE_NAME", "RAWLOG_NAME", "REVIEW_NAME", "RUN_NAME", "SUMMARY_NAME",
+           "TRUTH_NAME", "default_flight_dir", "make_folder"]

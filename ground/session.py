@@ -50,6 +50,14 @@ from pathlib import Path
 from typing import Any
 
 from ground.errors import GroundError
+from ground.folders import (
+    FIXES_NAME,
+    PROFILE_NAME,
+    RAWLOG_NAME,
+    RUN_NAME,
+    SUMMARY_NAME,
+    make_folder,
+)
 from ground.linkreader import LinkReader
 from ground.products import (
     FixesCsvWriter,
@@ -66,11 +74,6 @@ from protocol.rawlog import RawLogWriter
 
 log = logging.getLogger(__name__)
 
-RAWLOG_NAME = "raw.cwlog"
-FIXES_NAME = "fixes.csv"
-PROFILE_NAME = "profile.csv"
-SUMMARY_NAME = "summary.json"
-RUN_NAME = "run.json"
 
 
 @dataclass(frozen=True)
@@ -108,11 +111,7 @@ class ProductPaths:
                                      if x is not None)):
             if p is None or str(p) in ("", "."):
                 continue
-            try:
-                p.mkdir(parents=True, exist_ok=True)
-            except OSError as exc:
-                raise GroundError(f"cannot create folder {p}: {exc.strerror}",
-                                  data=str(p)) from exc
+            make_folder(p)
         for p in (self.rawlog, self.fixes_csv, self.profile_csv, self.summary_json):
             if p is not None and p.is_dir():
                 raise GroundError(f"{p} is a folder, not a file", data=str(p))

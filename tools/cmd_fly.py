@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
 
+from ground.folders import RAWLOG_NAME, SUMMARY_NAME, TRUTH_NAME, default_flight_dir
 from tools.cmd_review import add_viewer_arguments, viewer_settings
 
 if TYPE_CHECKING:
@@ -100,7 +101,8 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--stations", type=int, default=0, metavar="N",
                    help="N ground stations hear the sonde, each through its own impaired "
                         "radio (station 2 loses it for a stretch), and publish to a broker "
-                        "fly starts; a hub merges them (docs/network.md)")
+                        "fly starts; a hub merges them (docs/network.md; default 0: one "
+                        "station, no broker)")
     add_viewer_arguments(p, "auto")
     return p
 
@@ -265,7 +267,7 @@ def _ground_cmd(fl: Flight, source: str) -> list[str]:
 def _sonde_cmd(fl: Flight, link: str) -> list[str]:
     cmd = cli_command("sonde", "--scenario", fl.scenario_arg,
                       "--link", link, "--proto", fl.proto, "--speed", repr(fl.speed),
-                      "--truth", str(fl.flight_dir / "truth.json"),
+                      "--truth", str(fl.flight_dir / TRUTH_NAME),
                       "--summary-json", str(fl.flight_dir / "sonde.json"))
     if fl.seed is not None:
         cmd += ["--seed", str(fl.seed)]
@@ -580,8 +582,8 @@ def impact_lines(sonde_doc: dict[str, Any] | None, truth: dict[str, Any] | None,
 def report(fl: Flight, sonde: Child, ground: Child, rrd: Path | None) -> list[str]:
     """The closing lines (stdout)."""
     d = fl.flight_dir
-    summary = _read_json(d / "summary.json") or {}
-    truth = _read_json(d / "truth.json")
+    summary = _read_json(d / SUMMARY_NAME) or {}
+    truth = _read_json(d / TRUTH_NAME)
     sj = _read_json(d / "sonde.json") or {}
     settings = summary.get("settings") or {}
     bin_m = float(settings.get("bin_m") or 50.0)
@@ -628,14 +630,14 @@ def report(fl: Flight, sonde: Child, ground: Child, rrd: Path | None) -> list[st
 # --- run ----------------------------------------------------------------------------------------------
 def run(args: argparse.Namespace) -> int:
     from firmware_sim.scenario import load_scenario
-    from ground.folders import default_flight_dir
     from ground.sonde import make_sonde, sonde_to_toml
     from tools.errors import UsageError
 
     if args.seed is not None and args.seed < 0:
         raise UsageError(f"--seed must be >= 0, got {args.seed}")
     if not 0 <= args.stations <= 8:
-        raise UsageError(f"--stations must be 1-8, got {args.stations}")
+        raise UsageError(f"--stations must be 0-8 (0, the default: one station and no "
+                         f"broker), got {args.stations}")
     if args.stations and args.link != "udp":
         raise UsageError("--stations hear the sonde over UDP: --link pty is one receiver")
     viewer = viewer_settings(args)
@@ -677,7 +679,7 @@ def run(args: argparse.Namespace) -> int:
                   file=sys.stderr)
             for line in c.tail[-8:]:
                 print(f"  {line}", file=sys.stderr)
-    if ground_c.proc is None or not (d / "raw.cwlog").is_file():
+    if ground_c.proc is None or not (d / RAWLOG_NAME).is_file():
         print("chutewind fly: the station never started; see "
               f"{d / 'ground.log'} and {d / 'sonde.log'}", file=sys.stderr)
         return 1

@@ -133,24 +133,25 @@ def run(args: argparse.Namespace) -> int:
                                        kwargs["ground_msl_m"], kwargs["bin_m"])
 
     pool = smoothing_pool()
-    settings = CoreSettings(sonde=kwargs["sonde"], ground_msl_m=kwargs["ground_msl_m"],
-                            bin_m=kwargs["bin_m"], make_predictor=make_predictor,
-                            predictor_sieve=LivePredictor.sieve, executor=pool)
-    opts = HubOptions(name=name, flight_dir=Path(args.flight_dir) if args.flight_dir else None,
-                      units=args.units)
-    node = HubNode(spec, settings, opts, auth=mqtt_auth(args, spec, default_user=name),
-                   progress=None if args.quiet else hub_progress(prog),
-                   progress_interval_s=args.progress_s,
-                   on_listening=lambda n: print(f"{prog}: listening on {spec.url} as hub "
-                                                f"{name}", file=sys.stderr, flush=True))
-    if not args.quiet:
-        where = opts.flight_dir if opts.flight_dir is not None else "the broker only"
-        print(f"{prog}: hub {name} on {spec.url}; products to {where}", file=sys.stderr,
-              flush=True)
-    if args.end_on_stdin_eof:
-        end_on_stdin_eof(node)
-
     try:
+        settings = CoreSettings(sonde=kwargs["sonde"], ground_msl_m=kwargs["ground_msl_m"],
+                                bin_m=kwargs["bin_m"], make_predictor=make_predictor,
+                                predictor_sieve=LivePredictor.sieve, executor=pool)
+        opts = HubOptions(name=name,
+                          flight_dir=Path(args.flight_dir) if args.flight_dir else None,
+                          units=args.units)
+        node = HubNode(spec, settings, opts, auth=mqtt_auth(args, spec, default_user=name),
+                       progress=None if args.quiet else hub_progress(prog),
+                       progress_interval_s=args.progress_s,
+                       on_listening=lambda n: print(f"{prog}: listening on {spec.url} as hub "
+                                                    f"{name}", file=sys.stderr, flush=True))
+        node.make_flight_dir()           # a folder that cannot be made: one line, exit 2
+        if not args.quiet:
+            where = opts.flight_dir if opts.flight_dir is not None else "the broker only"
+            print(f"{prog}: hub {name} on {spec.url}; products to {where}", file=sys.stderr,
+                  flush=True)
+        if args.end_on_stdin_eof:
+            end_on_stdin_eof(node)
         with stop_on_signals(node):
             res = node.run()
     finally:

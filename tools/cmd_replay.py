@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from tools.cmd_ground import (
     add_station_arguments,
@@ -26,8 +27,23 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         description="Replay a raw log written by 'chutewind ground' (raw.cwlog) through the "
                     "ground station as fast as possible. With the live run's options the "
                     "products are byte-identical to the live ones.")
-    p.add_argument("rawlog", metavar="RAWLOG", help="a raw log (raw.cwlog)")
+    p.add_argument("rawlog", metavar="RAWLOG",
+                   help="a raw log (raw.cwlog), or a flight folder holding one")
     add_station_arguments(p)
+    return p
+
+
+def rawlog_of(path: str) -> Path:
+    """``path`` itself, or for a flight folder its raw log (``raw.cwlog``); GroundError for
+    a folder without one."""
+    from ground.errors import GroundError
+    from ground.folders import RAWLOG_NAME
+
+    p = Path(path)
+    if p.is_dir():
+        if not (p / RAWLOG_NAME).is_file():
+            raise GroundError(f"{p} is a folder without a {RAWLOG_NAME}", data=str(p))
+        return p / RAWLOG_NAME
     return p
 
 
@@ -42,6 +58,7 @@ def run(args: argparse.Namespace) -> int:
 
     prog = "chutewind replay"
     kwargs = station_settings(args)
+    args.rawlog = str(rawlog_of(args.rawlog))
     with open(args.rawlog, "rb"):  # missing / unreadable: one line, exit 2 (cli.main)
         pass
     if not is_rawlog(args.rawlog):

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from ground.folders import SUMMARY_NAME, TRUTH_NAME
 from protocol.impair import ImpairmentParams
 from tools.cmd_fly import (
     GROUND_GRACE_S,
@@ -335,7 +336,7 @@ class _NetworkRun:
     def _release(self) -> None:
         """Start the fan-out (the stations' impairments, station 2's outage from the
         emulator's truth, on the sonde's clock) and tell the sonde to fly."""
-        truth = _read_json(self.dir / "truth.json") or {}
+        truth = _read_json(self.dir / TRUTH_NAME) or {}
         self.net.outage = _outage(truth, self.fl)
         self.fanout.start(station_impairments(self.n, self.fl.seed or 0, self.net.outage),
                           self.fl.speed, _power_on_utc_s(truth, self.fl))
@@ -436,7 +437,7 @@ def profile_bins(path: Path, bin_m: float) -> set[int]:
 def network_report(fl: Flight, stations: list[Child], hub: Child, net: Network) -> list[str]:
     """The closing lines (stdout)."""
     d = fl.flight_dir
-    truth = _read_json(d / "truth.json")
+    truth = _read_json(d / TRUTH_NAME)
     sj = _read_json(d / "sonde.json") or {}
     sim = sj.get("sim_time_s")
     out = [f"{fl.scenario.name}: {fl.proto} to {net.n} stations and a hub over "
@@ -445,7 +446,7 @@ def network_report(fl: Flight, stations: list[Child], hub: Child, net: Network) 
     if net.outage is not None:
         out.append(f"station-2 loses the sonde from {net.outage[0]:.0f} s to "
                    f"{net.outage[0] + net.outage[1]:.0f} s of the flight (an outage)")
-    hub_dir = next((p for p in sorted((d / "hub").glob("*/summary.json"))), None)
+    hub_dir = next((p for p in sorted((d / "hub").glob(f"*/{SUMMARY_NAME}"))), None)
     merged = _read_json(hub_dir) if hub_dir is not None else None
     mstats = ((merged or {}).get("merge") or {}).get("stations") or {}
     bin_m = float(((merged or {}).get("settings") or {}).get("bin_m") or 50.0)
@@ -455,7 +456,7 @@ def network_report(fl: Flight, stations: list[Child], hub: Child, net: Network) 
     out.append("")
     out.append("   station      received   fixes   gaps in its fixes              profile bins")
     for i, c in enumerate(stations):
-        summ = _read_json(d / c.name / "summary.json") or {}
+        summ = _read_json(d / c.name / SUMMARY_NAME) or {}
         sd = (summ.get("sondes") or [{}])[0]
         bins = profile_bins(d / c.name / "profile.csv", bin_m)
         lc = net.link_counters[i] if i < len(net.link_counters) else {}
@@ -491,7 +492,7 @@ def network_report(fl: Flight, stations: list[Child], hub: Child, net: Network) 
         out += impact_lines((merged or {}).get("sondes", [{}])[0], truth, fl.ground_msl_m)
     out += [f"note: {n}" for n in fl.notes]
     out.append("")
-    folders = ["hub/", *(c.name + "/" for c in stations), "broker/", "truth.json"]
+    folders = ["hub/", *(c.name + "/" for c in stations), "broker/", TRUTH_NAME]
     out.append(f"flight folder: {d}/ ({', '.join(folders)})")
     return out
 

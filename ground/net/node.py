@@ -42,6 +42,7 @@ from typing import Any
 import paho.mqtt.client as mqtt
 
 from ground.errors import GroundError
+from ground.folders import FIXES_NAME, PROFILE_NAME, SUMMARY_NAME, make_folder
 from ground.net.codec import (
     CarpMessage,
     Kind,
@@ -334,14 +335,16 @@ class HubNode:
         self._end_when_offline = True
 
     # --- the loop ----------------------------------------------------------------------------------
+    def make_flight_dir(self) -> None:
+        """Create the products' folder (``opts.flight_dir``; nothing without one); GroundError
+        naming it when it cannot be made. :meth:`run` calls it first; the command line calls
+        it before it says anything, so that a bad folder is its one line."""
+        if self.opts.flight_dir is not None:
+            make_folder(self.opts.flight_dir)
+
     def run(self) -> HubResult:
         res = self.result
-        if self.opts.flight_dir is not None:
-            try:
-                self.opts.flight_dir.mkdir(parents=True, exist_ok=True)
-            except OSError as exc:
-                raise GroundError(f"cannot create folder {self.opts.flight_dir}: "
-                                  f"{exc.strerror}", str(self.opts.flight_dir)) from exc
+        self.make_flight_dir()
         pacer = GcPacer()
         wall0, cpu0 = time.perf_counter(), time.process_time()
         if self._worker is not None:
@@ -519,7 +522,7 @@ class HubNode:
         if self.opts.flight_dir is not None:
             d = self.opts.flight_dir / sonde_file_tag(sonde)
             d.mkdir(parents=True, exist_ok=True)
-            o.fixes = FixesCsvWriter(d / "fixes.csv")
+            o.fixes = FixesCsvWriter(d / FIXES_NAME)
 
         def observe(u: Update, o: _Owned = o) -> None:
             if u.kind == "fix" and o.fixes is not None and u.epoch is not None \
@@ -606,7 +609,7 @@ class HubNode:
         if s not in c.cores:
             return []
         d = self.opts.flight_dir / sonde_file_tag(s)
-        paths = [d / "profile.csv", d / "summary.json"]
+        paths = [d / PROFILE_NAME, d / SUMMARY_NAME]
         write_profile(c.profile(s), paths[0], self.opts.units)
         write_json(c.summary(s, units=self.opts.units), paths[1])
         o.files_dirty = False

@@ -23,16 +23,13 @@ from pathlib import Path
 from typing import Any
 
 from ground.errors import GroundError
+from ground.folders import RAWLOG_NAME, SUMMARY_NAME, TRUTH_NAME
 from ground.sonde import DEFAULT_SONDE, SondeParams, make_sonde
 from ground.station import Station
 from ground.viz.recording import FlightRecording
 
 log = logging.getLogger(__name__)
 
-RAWLOG_NAME = "raw.cwlog"
-SUMMARY_NAME = "summary.json"
-TRUTH_NAME = "truth.json"
-REVIEW_NAME = "review.rrd"
 
 
 @dataclass

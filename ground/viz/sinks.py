@@ -44,6 +44,7 @@ from pathlib import Path
 import rerun as rr
 
 from ground.errors import GroundError
+from ground.folders import make_folder
 from ground.viz.procs import (  # noqa: F401 - re-exported
     DEFAULT_VIEWER_PORT,
     DEFAULT_WEB_GRPC_PORT,
@@ -207,9 +208,9 @@ def open_recording(rrd_path: str | os.PathLike, *, mode: str = "none",
     if mode == "connect" and not connect_url:
         raise GroundError("viewer mode 'connect' needs a URL (rerun+http://HOST:PORT/proxy)")
     path = Path(rrd_path)
+    if str(path.parent) not in ("", "."):
+        make_folder(path.parent)
     try:
-        if str(path.parent) not in ("", "."):
-            path.parent.mkdir(parents=True, exist_ok=True)
         with open(path, "wb"):
             pass
     except OSError as exc:

@@ -112,6 +112,12 @@ def test_bad_modes_are_user_errors(tmp_path) -> None:
     (tmp_path / "dir.rrd").mkdir()
     with pytest.raises(GroundError, match="cannot write the recording"):
         open_recording(tmp_path / "dir.rrd")
+    # a file where its folder should be: named, not the system's "File exists"
+    (tmp_path / "plain").write_text("")
+    with pytest.raises(GroundError, match=r"plain is a file, not a folder"):
+        open_recording(tmp_path / "plain" / "x.rrd")
+    with pytest.raises(GroundError, match=r"plain is a file, not a folder"):
+        open_recording(tmp_path / "plain" / "deeper" / "x.rrd")
 
 
 def test_connect_streams_to_a_running_viewer_and_writes_the_file(tmp_path) -> None:

@@ -27,7 +27,11 @@ from tools.cli import main
     (["hub", "--broker", "mqtt://h/a/#"], "topic prefix"),
     (["hub", "--broker", "mqtt://h", "--name", "no spaces"], "hub name"),
     (["hub", "--broker", "mqtt://h", "--bin-m", "0"], "--bin-m"),
-    (["fly", "--stations", "9"], "--stations must be 1-8"),
+    (["fly", "--stations", "9"], "--stations must be 0-8"),
+    (["fly", "--stations", "-1"], "--stations must be 0-8"),
+    # a products folder that cannot be made: before the hub says or starts anything
+    (["hub", "--broker", "mqtt://127.0.0.1:1", "--flight-dir", "/dev/null/hub"],
+     "cannot create folder /dev/null/hub"),
     (["fly", "--stations", "2", "--link", "pty"], "over UDP"),
 ])
 def test_network_option_mistakes_are_one_line_exit_2(argv, match, capsys, tmp_path,

@@ -106,6 +106,7 @@ def test_garbage_file_still_writes_products(tmp_path: Path, capsys) -> None:
     (["ground", "--source", "udpin:host:notaport"], "udpin"),
     (["ground", "--source", "x.log", "--bin-m", "10", "--bin-ft", "30"], "not allowed"),
     (["replay", "/nonexistent.cwlog"], "No such file"),
+    (["replay", "."], "is a folder without a raw.cwlog"),
 ])
 def test_cli_mistakes_one_line_exit_2(tmp_path: Path, argv: list[str], message: str) -> None:
     proc = subprocess.run([sys.executable, "-m", "tools.cli", *argv], cwd=tmp_path,
@@ -190,6 +191,11 @@ def test_udp_live_run_then_replay_is_byte_identical(tmp_path: Path) -> None:
                "0", "--quiet") == 0
     names = _same_products(live, rep)
     assert {"fixes.csv", "profile.csv", "summary.json", "profile.3.csv"} <= set(names)
+    # the flight folder itself names its raw log
+    rep2 = tmp_path / "replay2"
+    assert cli("replay", str(live), "--flight-dir", str(rep2), "--ground-msl", "0",
+               "--quiet") == 0
+    assert _same_products(live, rep2) == names
 
 
 
