@@ -51,6 +51,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import pickle
 import platform
@@ -82,6 +83,8 @@ LATENCY_TARGET_MS = 50.0
 #: CPU seconds in one second of wall clock that the virtual machine's host took (``steal``)
 #: from which that second counts as disturbed: a tenth of two cores.
 STEAL_DISTURBED_CPU_S = 0.2
+#: Seconds before a second that must also be undisturbed for it to count as left alone.
+QUIET_BEFORE_S = 2
 
 
 def flights(n: int, rate_hz: float, alt_min_m: float, alt_max_m: float, stagger_s: float,
@@ -183,18 +186,51 @@ class StealSampler:
         return [round(float(x), 3) for x in np.diff(edges)]
 
 
+def tail_of(per_hub_seconds: dict, seconds: list[int]) -> dict:
+    """The latency tail over the samples of the given seconds (indices into a hub's
+    ``latency_by_second``): their count, the share over the target, and the p99 bounded by
+    the node's steps (``p99_at_most_ms``: the smallest step that at most 1 % of them
+    exceed; None when more than 1 % exceed the largest)."""
+    n_all = per_hub_seconds.get("n") or []
+    over = per_hub_seconds.get("over_ms") or {}
+    n = sum(n_all[i] for i in seconds)
+    if not n or not over:
+        return {"n": n, "over_target": None, "p99_at_most_ms": None}
+    counts = {float(k): sum(v[i] for i in seconds) for k, v in over.items()}
+    bound = next((s for s in sorted(counts) if counts[s] <= 0.01 * n), None)
+    return {"n": n, "over_target": round(counts.get(LATENCY_TARGET_MS, math.nan) / n, 4),
+            "p99_at_most_ms": bound}
+
+
+def _tail(t: dict) -> str:
+    if not t.get("n"):
+        return "none"
+    b = t["p99_at_most_ms"]
+    return (f"{t['n']}, {100 * t['over_target']:.2f} %, "
+            + (f"{b:g} ms" if b is not None else "over 1000 ms"))
+
+
 def disturbed(per_hub_seconds: dict, steal: StealSampler) -> dict:
     """Per hub, its seconds whose p99 was over the target and how many of them the host took
-    at least :data:`STEAL_DISTURBED_CPU_S` of CPU in, against the seconds so disturbed."""
+    at least :data:`STEAL_DISTURBED_CPU_S` of CPU in, against the seconds so disturbed; and
+    the latency tail (:func:`tail_of`) of the seconds the host left alone - it took less
+    than that in the second and the :data:`QUIET_BEFORE_S` before it (a backlog drains
+    after the burst that made it) - and of the others."""
     t0, p99 = per_hub_seconds.get("t0_unix_s"), per_hub_seconds.get("p99_ms") or []
     if t0 is None:
         return {"seconds": 0}
     st = steal.per_second(t0, len(p99))
     over = [i for i, v in enumerate(p99) if v is not None and v > LATENCY_TARGET_MS]
     dist = [i for i, v in enumerate(st) if v >= STEAL_DISTURBED_CPU_S]
+    alone = [i for i in range(len(p99))
+             if all(v < STEAL_DISTURBED_CPU_S for v in st[max(0, i - QUIET_BEFORE_S):i + 1])]
+    rest = sorted(set(range(len(p99))) - set(alone))
     return {"seconds": len(p99), "seconds_over_target": len(over),
             "seconds_disturbed": len(dist),
             "seconds_over_target_disturbed": len(set(over) & set(dist)),
+            "seconds_left_alone": len(alone),
+            "left_alone": tail_of(per_hub_seconds, alone),
+            "not_left_alone": tail_of(per_hub_seconds, rest),
             "stolen_cpu_s": st}
 
 
@@ -405,6 +441,11 @@ def main() -> int:
                       f"{h['seconds'].get('seconds_over_target_disturbed', 0)}/"
                       f"{h['seconds'].get('seconds_disturbed', 0)} of "
                       f"{h['seconds']['seconds']}" for h in res["per_hub"]), flush=True)
+            print(f"  latency in the seconds the host left alone (and the {QUIET_BEFORE_S} "
+                  "before them) / the others: fixes, share over the target, p99 at most: "
+                  + ", ".join(f"{h['hub']} " + " / ".join(
+                      _tail(h['seconds'].get(k) or {}) for k in ("left_alone", "not_left_alone"))
+                      for h in res["per_hub"]), flush=True)
             print("  predictions behind the fixes (lag, data s, p50/p99; age of the newest "
                   "sonde prediction, p50/p99): " + ", ".join(
                       f"{h['hub']} {_s(h['prediction_lag'], 'p50_ms')}/"

@@ -134,20 +134,30 @@ def latency_by_phase(rx_s: list[float], latency_s: list[float]) -> dict[str, Any
             "after": percentiles_ms(after)}
 
 
+#: The latencies (ms) above which :func:`latency_by_second` counts the samples of each second.
+LATENCY_STEPS_MS = (10, 20, 50, 100, 200, 500, 1000)
+
+
 def latency_by_second(rx_s: list[float], latency_s: list[float]) -> dict[str, Any]:
     """The latency's p99 (:func:`ground.session.percentiles_ms`, ms; None for a second
-    without samples) and sample count per second of receive time from the first sample
-    (``t0_unix_s``, POSIX s): where in a run its tail was, to set beside what the machine
-    did then (``benchmarks/bench_hub.py`` sets the CPU its host took beside it)."""
+    without samples), sample count and, per step of :data:`LATENCY_STEPS_MS`, the count of
+    samples over it (``over_ms``: step -> counts), per second of receive time from the first
+    sample (``t0_unix_s``, POSIX s): where in a run its tail was, to set beside what the
+    machine did then (``benchmarks/bench_hub.py`` sets the CPU its host took beside it, and
+    from the counts bounds the p99 of any set of seconds)."""
+    steps = {str(s): [] for s in LATENCY_STEPS_MS}
     if not rx_s:
-        return {"t0_unix_s": None, "p99_ms": [], "n": []}
+        return {"t0_unix_s": None, "p99_ms": [], "n": [], "over_ms": steps}
     t0 = min(rx_s)
     per: dict[int, list[float]] = {}
     for t, v in zip(rx_s, latency_s, strict=True):
         per.setdefault(int(t - t0), []).append(v)
-    stats = [percentiles_ms(per.get(i, [])) for i in range(max(per) + 1)]
+    seconds = [per.get(i, []) for i in range(max(per) + 1)]
+    stats = [percentiles_ms(v) for v in seconds]
+    for s in LATENCY_STEPS_MS:
+        steps[str(s)] = [sum(1 for x in v if x * 1000.0 > s) for v in seconds]
     return {"t0_unix_s": round(t0, 3), "p99_ms": [x["p99_ms"] for x in stats],
-            "n": [x["n"] for x in stats]}
+            "n": [x["n"] for x in stats], "over_ms": steps}
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -318,8 +318,41 @@ def test_latency_by_second_gives_each_second_its_own_p99() -> None:
     rx = [50.0 + i / 100 for i in range(100)] + [52.2, 52.9]
     lat = [i / 1000 for i in range(1, 101)] + [0.5, 0.004]
     got = latency_by_second(rx, lat)
+    over = got.pop("over_ms")
     assert got == {"t0_unix_s": 50.0, "p99_ms": [99.0, None, 500.0], "n": [100, 0, 2]}
-    assert latency_by_second([], []) == {"t0_unix_s": None, "p99_ms": [], "n": []}
+    # samples strictly over each step: 1..100 ms in the first second, 500 and 4 ms in the third
+    assert over == {"10": [90, 0, 1], "20": [80, 0, 1], "50": [50, 0, 1], "100": [0, 0, 1],
+                    "200": [0, 0, 1], "500": [0, 0, 0], "1000": [0, 0, 0]}
+    empty = latency_by_second([], [])
+    assert empty == {"t0_unix_s": None, "p99_ms": [], "n": [],
+                     "over_ms": {k: [] for k in over}}
+
+
+def test_the_benchmark_bounds_the_tail_of_the_seconds_the_host_left_alone() -> None:
+    """benchmarks/bench_hub.py: a second counts as left alone when the host took less than
+    0.2 CPU s in it and in the 2 before it. Four seconds of 100 fixes: 5 ms each but one of
+    30 ms, 5 ms, 300 ms (the host took 0.5 s in that second), 5 ms. Left alone are the
+    first two: 200 fixes, none over 50 ms, 1 over 10 ms (<= 1 %: p99 at most 10 ms); the
+    others 200, half over 50 ms, none over 500 ms (p99 at most 500 ms). The third second's
+    p99 is the only one over the target, and it is a disturbed one."""
+    import sys
+    from pathlib import Path
+
+    from ground.net.node import latency_by_second
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    import bench_hub
+
+    t0 = 1000.0
+    rx = [t0 + k + i / 100 for k in range(4) for i in range(100)]
+    lat = ([0.030] + [0.005] * 99) + [0.005] * 100 + [0.300] * 100 + [0.005] * 100
+    steal = bench_hub.StealSampler()
+    steal.samples = [(t0 - 1.0, 0.0), (t0 + 2.0, 0.0), (t0 + 3.0, 0.5), (t0 + 9.0, 0.5)]
+    got = bench_hub.disturbed(latency_by_second(rx, lat), steal)
+    assert got["seconds"] == 4 and got["seconds_left_alone"] == 2
+    assert got["seconds_over_target"] == 1 and got["seconds_over_target_disturbed"] == 1
+    assert got["left_alone"] == {"n": 200, "over_target": 0.0, "p99_at_most_ms": 10.0}
+    assert got["not_left_alone"] == {"n": 200, "over_target": 0.5, "p99_at_most_ms": 500.0}
 
 
 def test_the_hub_counts_the_broker_s_answers_to_what_it_published() -> None:
