@@ -288,6 +288,58 @@ def hodograph_axes(speed_max_ms: float) -> Chart:
     return c
 
 
+#: A label's size in the hodograph view, in shares of the outer ring's radius: per
+#: character, padding, height. Rerun draws a point's label centred on it, from the point
+#: down (measured on the viewer's screenshots, ``tools.viewer_shots --groups``: 5.8 px a
+#: character and a 20 px box where the outer ring's radius is 150 px, on a 1920-px screen;
+#: taken a third larger, for smaller screens and views).
+LABEL_CHAR = 0.05
+LABEL_PAD = 0.06
+LABEL_HEIGHT = 0.15
+
+
+def label_box(x: float, y: float, text: str, top: float) -> tuple[float, float, float, float]:
+    """(x0, x1, y0, y1) the label ``text`` of a point at (x, y) covers in a hodograph whose
+    outer ring is ``top`` (chart units, y down)."""
+    half = 0.5 * (len(text) * LABEL_CHAR + LABEL_PAD) * top
+    return x - half, x + half, y, y + LABEL_HEIGHT * top
+
+
+def _overlap(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
+    return a[0] < b[1] and b[0] < a[1] and a[2] < b[3] and b[2] < a[3]
+
+
+#: How far a hodograph label may move from its point, in shares of the outer ring's radius.
+LABEL_REACH = 0.3
+
+
+def label_anchors(points: Sequence[tuple[float, float]], labels: Sequence[str], top: float,
+                  taken: Sequence[tuple[float, float, float, float]] = (), *, keep: int = 0
+                  ) -> list[tuple[float, float] | None]:
+    """Where to draw each label of ``points`` so that it covers none of ``taken`` (boxes of
+    :func:`label_box`: the axes' letters and ring labels), none placed before it, and stays
+    inside :func:`hodograph_bounds`: the nearest such place within :data:`LABEL_REACH` of
+    its point (sideways, or a line up or down); where none is free, the first ``keep``
+    labels stay on their points and the others are left out (None)."""
+    b = hodograph_bounds(top)
+    h = LABEL_HEIGHT * top
+    offsets = sorted(((k * 0.02 * top, dy) for k in range(-15, 16) for dy in (0.0, -h, h)),
+                     key=lambda o: math.hypot(o[0], 1.5 * o[1]))
+    boxes = list(taken)
+    out: list[tuple[float, float] | None] = []
+    for i, ((x, y), text) in enumerate(zip(points, labels, strict=True)):
+        got = next((c for c in ((x + dx, y + dy) for dx, dy in offsets)
+                    if (box := label_box(*c, text, top))[0] >= b.x_min and box[1] <= b.x_max
+                    and box[2] >= b.y_min and box[3] <= b.y_max
+                    and not any(_overlap(box, t) for t in boxes)), None)
+        if got is None and i < keep:
+            got = (x, y)
+        if got is not None:
+            boxes.append(label_box(*got, text, top))
+        out.append(got)
+    return out
+
+
 def hodograph_bounds(speed_max_ms: float) -> Bounds:
     """The hodograph's extent: its outer ring and the compass letters."""
     top = nice_top(speed_max_ms, 5.0 if speed_max_ms <= 20.0 else 10.0)
@@ -322,8 +374,9 @@ def km_labels(alt_msl_m: Sequence[float], xy: NDArray[np.float64], min_spacing: 
 def hodograph_ends(alt_msl_m: Sequence[float], xy: NDArray[np.float64],
                    min_spacing: float = 0.0) -> tuple[list[tuple[float, float]], list[str]]:
     """The bottom and top levels of a hodograph with labels (``bottom 0.1 km``,
-    ``top 3.1 km``, m MSL); one label for both (``0.1-3.1 km``) when they are closer than
-    ``min_spacing`` (chart units)."""
+    ``top 3.1 km``, m MSL); one label for both when they are closer than ``min_spacing``
+    (chart units): ``0.1-3.1 km (all levels here)`` when every level is, else ``bottom 0.1
+    and top 3.1 km`` (a wind that turns away and back)."""
     a = np.asarray(alt_msl_m, dtype=float)
     if a.size == 0:
         return [], []
@@ -332,5 +385,8 @@ def hodograph_ends(alt_msl_m: Sequence[float], xy: NDArray[np.float64],
     # rounded as printed, then + 0.0: a level a few metres below sea level reads 0.0, not -0.0
     lo, hi = round(a[i] / 1000.0, 1) + 0.0, round(a[j] / 1000.0, 1) + 0.0
     if math.hypot(pts[0][0] - pts[1][0], pts[0][1] - pts[1][1]) < min_spacing:
-        return pts[1:], [f"{lo:.1f}-{hi:.1f} km (all levels here)"]
+        far = np.hypot(xy[:, 0] - pts[1][0], xy[:, 1] - pts[1][1]).max()
+        if far < min_spacing:
+            return pts[1:], [f"{lo:.1f}-{hi:.1f} km (all levels here)"]
+        return pts[1:], [f"bottom {lo:.1f} and top {hi:.1f} km"]
     return pts, [f"bottom {lo:.1f} km", f"top {hi:.1f} km"]

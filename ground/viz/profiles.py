@@ -107,15 +107,25 @@ class Profiles:
                                       radii=rr.Radius.ui_points(2.5), draw_order=30.0))
             top = self._axes_extent[2] if self._axes_extent else 10.0
             pts, labels = charts.km_labels(alt, xy, charts.HODO_LABEL_SPACING * top)
-            self._log_changed(ctx, style.hodograph(sid, f"{leaf}_km"), pts, labels,
-                              lambda: rr.Points2D(pts, labels=labels,
-                                                  colors=style.rgb(style.SCALE_COLOR),
+            self._log_changed(ctx, style.hodograph(sid, f"{leaf}_km"), pts, [],
+                              lambda: rr.Points2D(pts, colors=style.rgb(style.SCALE_COLOR),
                                                   radii=rr.Radius.ui_points(2.0),
-                                                  show_labels=True, draw_order=40.0))
+                                                  draw_order=40.0))
             ends, names = charts.hodograph_ends(alt, xy, charts.HODO_LABEL_SPACING * top)
-            self._log_changed(ctx, style.hodograph(sid, f"{leaf}_ends"), ends, names,
-                              lambda: rr.Points2D(ends, labels=names,
-                                                  radii=rr.Radius.ui_points(4.0),
+            self._log_changed(ctx, style.hodograph(sid, f"{leaf}_ends"), ends, [],
+                              lambda: rr.Points2D(ends, radii=rr.Radius.ui_points(4.0),
+                                                  colors=style.rgb(style.SCALE_COLOR),
+                                                  draw_order=40.0))
+            # the labels beside their points, clear of the compass letters and ring labels
+            axes = charts.hodograph_axes(top)
+            taken = [charts.label_box(*p, t, top) for p, t in zip(axes.points, axes.labels,
+                                                                   strict=True)]
+            placed = charts.label_anchors([*ends, *pts], [*names, *labels], top, taken,
+                                          keep=len(ends))
+            at = [p for p in placed if p is not None]
+            texts = [t for p, t in zip(placed, [*names, *labels], strict=True) if p is not None]
+            self._log_changed(ctx, style.hodograph(sid, f"{leaf}_labels"), at, texts,
+                              lambda: rr.Points2D(at, labels=texts, radii=0.01,
                                                   colors=style.rgb(style.SCALE_COLOR),
                                                   show_labels=True, draw_order=40.0))
         else:
@@ -123,7 +133,7 @@ class Profiles:
             self._log(ctx, style.hodograph(sid, leaf),
                       rr.LineStrips2D([xy[order]], colors=style.rgb(color),
                                       radii=rr.Radius.ui_points(1.0), draw_order=20.0))
-            for extra in ("km", "ends"):
+            for extra in ("km", "ends", "labels"):
                 path = style.hodograph(sid, f"{leaf}_{extra}")
                 self._log(ctx, path, rr.Clear(recursive=False))
                 self.drawn.pop(path, None)

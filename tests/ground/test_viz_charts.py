@@ -127,10 +127,44 @@ def test_hodograph_labels_do_not_stack_in_a_steady_wind() -> None:
     ends, names = charts.hodograph_ends(alt, xy2, min_spacing=1.5)
     assert names == ["bottom 0.1 km", "top 3.1 km"]
     assert charts.km_labels(alt, xy2, min_spacing=1.5)[1] == ["1 km", "2 km"]
+    # out and back (the sinusoid scenario's 10 -> 14 -> 10 m/s): the ends meet, the levels
+    # between do not - not "all levels here" (seen so in the viewer)
+    xy3 = charts.hodograph_points(10.0 + 4.0 * np.sin(np.linspace(0.0, np.pi, alt.size)),
+                                  np.zeros(alt.size))
+    assert charts.hodograph_ends(alt, xy3, min_spacing=1.5)[1] == ["bottom 0.1 and top 3.1 km"]
     # a profile down to a few metres below sea level (a sonde landed in the sea, its GPS
     # altitude -12 m) reads 0.0 km, not -0.0; one below -50 m is negative
     assert charts.hodograph_ends(alt - 137.0, xy2)[1] == ["bottom 0.0 km", "top 2.9 km"]
     assert charts.hodograph_ends(alt - 200.0, xy2)[1] == ["bottom -0.1 km", "top 2.9 km"]
+
+
+def test_hodograph_labels_keep_clear_of_the_compass_letters() -> None:
+    """A steady 10 m/s from the west puts every level on the east axis at 10 m/s, where its
+    28-character label, drawn centred on the point, ran over the "E" of a 15 m/s chart (seen
+    in the viewer: tools.viewer_shots --groups). Its anchor moves along the axis just far
+    enough to clear the letter's box, or a line down where that is too far; a label with
+    room keeps its point; two labels at one point do not cover each other."""
+    top = 15.0
+    axes = charts.hodograph_axes(top)
+    taken = [charts.label_box(*p, t, top) for p, t in zip(axes.points, axes.labels,
+                                                          strict=True)]
+    e_box = taken[axes.labels.index("E")]
+    text = "0.1-3.1 km (all levels here)"
+    assert charts.label_box(10.0, 0.0, text, top)[1] > e_box[0]      # as it was: over the E
+    (x, y), = charts.label_anchors([(10.0, 0.0)], [text], top, taken)
+    box = charts.label_box(x, y, text, top)
+    assert not charts._overlap(box, e_box) and box[0] >= charts.hodograph_bounds(top).x_min
+    line = charts.LABEL_HEIGHT * top
+    assert abs(x - 10.0) <= charts.LABEL_REACH * top + 1e-9 and y in (0.0, -line, line)
+    assert (x, y) != (10.0, 0.0)
+    assert charts.label_anchors([(-2.0, 6.0)], ["bottom 0.1 km"], top, taken) == [(-2.0, 6.0)]
+    a, b = charts.label_anchors([(0.0, 5.0), (0.0, 5.0)], ["1 km", "2 km"], top, taken)
+    assert not charts._overlap(charts.label_box(*a, "1 km", top),
+                               charts.label_box(*b, "2 km", top))
+    # no room within reach: the kept label stays on its point, the other is left out
+    wide = ["x" * 80, "y" * 80]          # wider than the chart
+    assert charts.label_anchors([(1.0, 1.0), (1.0, 1.0)], wide, top, keep=1) == [(1.0, 1.0),
+                                                                                 None]
 
 
 def test_hodograph_segments_are_coloured_by_their_mean_height() -> None:

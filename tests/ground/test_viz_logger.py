@@ -113,7 +113,7 @@ def test_entities_of_a_flight(recorded) -> None:
             "/map/sonde/1/predicted_latest", "/map/sonde/1/predicted_ellipses", "/map/scale",
             "/key/map", "/world/axes", "/world/axes/labels", "/profile/speed/1/live_sigma",
             "/profile/direction/1/live_sigma", "/profile/speed/grid", "/profile/speed/key",
-            "/hodograph/1/smoothed_ends"]
+            "/hodograph/1/smoothed_ends", "/hodograph/1/smoothed_labels"]
     missing = [p for p in want if p not in data]
     assert not missing
     segments = [p for p in data if p.startswith("/world/sonde/1/track/")]
