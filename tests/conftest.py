@@ -12,6 +12,7 @@ CPU; every other module is a group of its own (its module-scoped fixtures made o
 from __future__ import annotations
 
 import os
+import signal
 from pathlib import Path
 
 import pytest
@@ -21,6 +22,13 @@ REPO = Path(__file__).resolve().parent.parent
 TEST_DATA = Path(__file__).resolve().parent / "data"
 
 os.environ.setdefault("RERUN_ANALYTICS", "0")  # no usage analytics from tests (docs/dependencies.md)
+
+# A suite started without job control (``cmd &`` in a script, some runners) inherits SIGINT
+# ignored, and so would every process it starts: the tests that press Ctrl-C on a child would
+# fail for the way they were launched. Python's own handler here makes the children start
+# with the default action (an exec resets handlers, not an ignored signal).
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 #: Test modules whose tests run processes or links paced on the wall clock (the ``paced`` group).
