@@ -364,6 +364,24 @@ def run(messages: list[Recorded], n_hubs: int, folder: Path, predict_every_s: fl
     }
 
 
+def verdict(res: dict) -> str:
+    """One line on a run against the target: every fix merged and the worse hub's p99 within
+    it; where the p99 is not, whether the seconds the host left alone were."""
+    lost = res["unique_fixes_sent"] - res["fixes_merged"]
+    if lost or res["replay"]["acked"] != res["replay"]["sent"]:
+        return (f"MISSED: {lost} unique fixes not merged, "
+                f"{res['replay']['sent'] - res['replay']['acked']} messages not acknowledged")
+    worst = res["latency_worst_hub_p99_ms"]
+    if worst is not None and worst <= LATENCY_TARGET_MS:
+        return f"met: no fix lost, the worse hub's p99 {worst:.0f} ms"
+    alone = [h["seconds"].get("left_alone") or {} for h in res["per_hub"]]
+    bounds = [a.get("p99_at_most_ms") for a in alone if a.get("n")]
+    within = bool(bounds) and all(b is not None and b <= LATENCY_TARGET_MS for b in bounds)
+    return (f"MISSED: the worse hub's p99 {worst:.0f} ms; in the seconds the host left alone "
+            + (f"within the target (p99 at most {max(bounds):g} ms)" if within else
+               "over it too" if bounds else "none"))
+
+
 def _s(pcts: dict | None, key: str) -> str:
     """A percentile of ``percentiles_ms`` in seconds, for printing."""
     v = (pcts or {}).get(key)
@@ -453,6 +471,7 @@ def main() -> int:
                       f"{_s(h['prediction_age'], 'p50_ms')}/{_s(h['prediction_age'], 'p99_ms')} s"
                       f" ({(h['prediction_worker'] or {}).get('cpu_s', 0):.1f} s CPU in its "
                       "worker)" for h in res["per_hub"]), flush=True)
+            print(f"  {k} hub(s): {verdict(res)}", flush=True)
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(out, indent=1) + "\n", encoding="utf-8")
     print(f"wrote {args.json}")

@@ -353,6 +353,15 @@ def test_the_benchmark_bounds_the_tail_of_the_seconds_the_host_left_alone() -> N
     assert got["seconds_over_target"] == 1 and got["seconds_over_target_disturbed"] == 1
     assert got["left_alone"] == {"n": 200, "over_target": 0.0, "p99_at_most_ms": 10.0}
     assert got["not_left_alone"] == {"n": 200, "over_target": 0.5, "p99_at_most_ms": 500.0}
+    # the run's verdict: over the target overall, within it where the host left it alone
+    run = {"unique_fixes_sent": 400, "fixes_merged": 400,
+           "replay": {"sent": 1200, "acked": 1200}, "latency_worst_hub_p99_ms": 300.0,
+           "per_hub": [{"seconds": got}]}
+    assert bench_hub.verdict(run) == ("MISSED: the worse hub's p99 300 ms; in the seconds "
+                                      "the host left alone within the target (p99 at most "
+                                      "10 ms)")
+    assert bench_hub.verdict({**run, "latency_worst_hub_p99_ms": 12.4}).startswith("met:")
+    assert bench_hub.verdict({**run, "fixes_merged": 399}).startswith("MISSED: 1 unique")
 
 
 def test_the_hub_counts_the_broker_s_answers_to_what_it_published() -> None:
