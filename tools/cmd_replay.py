@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from tools.cmd_ground import (
     add_station_arguments,
@@ -25,30 +24,20 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "replay", help="the ground station over a raw log: the same products again",
         description="Replay a raw log written by 'chutewind ground' (raw.cwlog) through the "
-                    "ground station as fast as possible. With the live run's options the "
-                    "products are byte-identical to the live ones.")
+                    "ground station as fast as possible. With the live run's options (a "
+                    "flight folder brings its own) the products are byte-identical to the "
+                    "live ones.")
     p.add_argument("rawlog", metavar="RAWLOG",
-                   help="a raw log (raw.cwlog), or a flight folder holding one")
+                   help="a raw log (raw.cwlog), or a flight folder: its raw log, with the "
+                        "sonde, ground elevation, bins and units it ran with unless given")
     add_station_arguments(p)
-    return p
-
-
-def rawlog_of(path: str) -> Path:
-    """``path`` itself, or for a flight folder its raw log (``raw.cwlog``); GroundError for
-    a folder without one."""
-    from ground.errors import GroundError
-    from ground.folders import RAWLOG_NAME
-
-    p = Path(path)
-    if p.is_dir():
-        if not (p / RAWLOG_NAME).is_file():
-            raise GroundError(f"{p} is a folder without a {RAWLOG_NAME}", data=str(p))
-        return p / RAWLOG_NAME
+    p.set_defaults(units=None)     # a flight folder's own units, else m
     return p
 
 
 def run(args: argparse.Namespace) -> int:
     from ground.errors import GroundError
+    from ground.flightdir import resolve_input
     from ground.session import ProductPaths, Session
     from ground.station import Station
     from protocol.clock import VirtualClock
@@ -57,8 +46,19 @@ def run(args: argparse.Namespace) -> int:
     from tools.cmd_carp import live_predictor_from_args
 
     prog = "chutewind replay"
+    inp = resolve_input(args.rawlog)
+    args.rawlog = str(inp.source)
+    if args.units is None:
+        args.units = inp.units or "m"
     kwargs = station_settings(args)
-    args.rawlog = str(rawlog_of(args.rawlog))
+    if inp.flight_dir is not None:
+        # a flight folder: the settings it ran with, where the command line gives none
+        if not args.sonde and inp.sonde is not None:
+            kwargs["sonde"] = inp.sonde
+        if args.ground_msl is None and inp.ground_msl_m is not None:
+            kwargs["ground_msl_m"] = inp.ground_msl_m
+        if args.bin_m is None and args.bin_ft is None and inp.bin_m is not None:
+            kwargs["bin_m"] = inp.bin_m
     with open(args.rawlog, "rb"):  # missing / unreadable: one line, exit 2 (cli.main)
         pass
     if not is_rawlog(args.rawlog):

@@ -94,9 +94,10 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ground.flightdir import resolve_input
     from ground.folders import REVIEW_NAME
     from ground.sonde import DEFAULT_SONDE, load_sonde_file
-    from ground.viz.review import resolve_input, review_recording
+    from ground.viz.review import review_recording
     from tools.errors import UsageError
 
     prog = "chutewind review"

@@ -8,9 +8,8 @@ station smooths the descent, and the smoothed profile and time series are logged
 live ones. A truth or reference profile (the emulator's ``--truth`` file) can be drawn too.
 
 Any recording ``chutewind ground --source`` reads works as the input (raw log, NMEA capture,
-.tlog, AVAPS D-file); a flight folder means its ``raw.cwlog``, with the settings the flight
-ran with (sonde, ground elevation, bins: its ``summary.json``) and its ``truth.json`` if
-there is one.
+.tlog, AVAPS D-file); ``chutewind review`` reads a flight folder as its ``raw.cwlog``, with
+the settings the flight ran with and its ``truth.json`` (:mod:`ground.flightdir`).
 """
 
 from __future__ import annotations
@@ -23,73 +22,12 @@ from pathlib import Path
 from typing import Any
 
 from ground.errors import GroundError
-from ground.folders import RAWLOG_NAME, SUMMARY_NAME, TRUTH_NAME
-from ground.sonde import DEFAULT_SONDE, SondeParams, make_sonde
+from ground.sonde import DEFAULT_SONDE, SondeParams
 from ground.station import Station
 from ground.viz.recording import FlightRecording
 
 log = logging.getLogger(__name__)
 
-
-
-@dataclass
-class ReviewInput:
-    """What a review reads: the recording, and the settings found beside it."""
-
-    source: Path
-    flight_dir: Path | None = None
-    sonde: SondeParams | None = None
-    ground_msl_m: float | None = None
-    bin_m: float | None = None
-    truth: Path | None = None
-
-
-def resolve_input(path: str | os.PathLike) -> ReviewInput:
-    """A raw log (or other recording) as is; a flight folder as its raw log plus the settings
-    of its ``summary.json`` and its ``truth.json`` (module docstring). GroundError if there
-    is nothing to read."""
-    p = Path(path)
-    if p.is_dir():
-        raw = p / RAWLOG_NAME
-        if not raw.is_file():
-            raise GroundError(f"{p} is a folder without a {RAWLOG_NAME}", data=str(p))
-        inp = ReviewInput(raw, p)
-        summary = p / SUMMARY_NAME
-        if summary.is_file():
-            _settings_from_summary(summary, inp)
-        truth = p / TRUTH_NAME
-        if truth.is_file():
-            inp.truth = truth
-        return inp
-    if not p.is_file():
-        raise GroundError(f"{p}: no such raw log or flight folder", data=str(p))
-    return ReviewInput(p)
-
-
-def _settings_from_summary(path: Path, inp: ReviewInput) -> None:
-    """The sonde, ground and bin a flight ran with (its summary's ``settings``)."""
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        log.warning("%s: cannot read the flight's settings (%s); using the defaults", path, exc)
-        return
-    st = doc.get("settings") if isinstance(doc, dict) else None
-    if not isinstance(st, dict):
-        return
-    g = st.get("ground_msl_m")
-    if isinstance(g, int | float):
-        inp.ground_msl_m = float(g)
-    b = st.get("bin_m")
-    if isinstance(b, int | float) and b > 0:
-        inp.bin_m = float(b)
-    sd = st.get("sonde")
-    if isinstance(sd, dict):
-        keys = ("mass_kg", "canopy_diameter_m", "reference_area_m2", "cd_vertical",
-                "cd_horizontal", "horizontal_area_m2", "name")
-        try:
-            inp.sonde = make_sonde({k: sd[k] for k in keys if sd.get(k) is not None})
-        except GroundError as exc:
-            log.warning("%s: sonde settings unusable (%s); using the default sonde", path, exc)
 
 
 def read_truth_wind(path: str | os.PathLike) -> tuple[list[float], list[float], list[float]]:

@@ -105,7 +105,7 @@ def test_garbage_file_still_writes_products(tmp_path: Path, capsys) -> None:
     (["ground", "--source", "x.log", "--units", "yd"], "invalid choice"),
     (["ground", "--source", "udpin:host:notaport"], "udpin"),
     (["ground", "--source", "x.log", "--bin-m", "10", "--bin-ft", "30"], "not allowed"),
-    (["replay", "/nonexistent.cwlog"], "No such file"),
+    (["replay", "/nonexistent.cwlog"], "no such raw log or flight folder"),
     (["replay", "."], "is a folder without a raw.cwlog"),
 ])
 def test_cli_mistakes_one_line_exit_2(tmp_path: Path, argv: list[str], message: str) -> None:
@@ -191,10 +191,10 @@ def test_udp_live_run_then_replay_is_byte_identical(tmp_path: Path) -> None:
                "0", "--quiet") == 0
     names = _same_products(live, rep)
     assert {"fixes.csv", "profile.csv", "summary.json", "profile.3.csv"} <= set(names)
-    # the flight folder itself names its raw log
+    # the flight folder itself: its raw log, with the settings it ran with (the ground
+    # elevation here) - the same bytes without repeating the options
     rep2 = tmp_path / "replay2"
-    assert cli("replay", str(live), "--flight-dir", str(rep2), "--ground-msl", "0",
-               "--quiet") == 0
+    assert cli("replay", str(live), "--flight-dir", str(rep2), "--quiet") == 0
     assert _same_products(live, rep2) == names
 
 
