@@ -11,14 +11,15 @@ import time
 from pathlib import Path
 
 #: The files of a flight folder (docs/ground.md): the station's raw log, fixes, binned
-#: profile, summary and run record, the emulator's truth (``chutewind fly``), the review
-#: recording (``chutewind review``).
+#: profile, summary and run record, the emulator's truth and run summary (``chutewind fly``),
+#: the review recording (``chutewind review``).
 RAWLOG_NAME = "raw.cwlog"
 FIXES_NAME = "fixes.csv"
 PROFILE_NAME = "profile.csv"
 SUMMARY_NAME = "summary.json"
 RUN_NAME = "run.json"
 TRUTH_NAME = "truth.json"
+SONDE_RUN_NAME = "sonde.json"
 REVIEW_NAME = "review.rrd"
 
 
@@ -56,5 +57,5 @@ def default_flight_dir(root: str | os.PathLike = "flights", now_unix: float | No
     return p
 
 
-__all__ = ["FIXES_NAME", "PROFILE_NAME", "RAWLOG_NAME", "REVIEW_NAME", "RUN_NAME", "SUMMARY_NAME",
-           "TRUTH_NAME", "default_flight_dir", "make_folder"]
+__all__ = ["FIXES_NAME", "PROFILE_NAME", "RAWLOG_NAME", "REVIEW_NAME", "RUN_NAME",
+           "SONDE_RUN_NAME", "SUMMARY_NAME", "TRUTH_NAME", "default_flight_dir", "make_folder"]

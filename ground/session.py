@@ -75,7 +75,6 @@ from protocol.rawlog import RawLogWriter
 log = logging.getLogger(__name__)
 
 
-
 @dataclass(frozen=True)
 class ProductPaths:
     """Where a run writes (None: not written). ``flight_dir`` is created if needed."""

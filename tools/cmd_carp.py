@@ -374,17 +374,19 @@ def earlier_profile(folder: str) -> str:
     levels. UsageError if there is none."""
     from pathlib import Path
 
+    from ground.folders import PROFILE_NAME
+
     d = Path(folder)
     if not d.is_dir():
         raise UsageError(f"--prior-from {folder}: not a folder")
-    candidates = [d / "profile.csv"] + [p / "profile.csv" for p in
+    candidates = [d / PROFILE_NAME] + [p / PROFILE_NAME for p in
                                         sorted((q for q in d.iterdir() if q.is_dir()),
                                                reverse=True)]
     for c in candidates:
         if c.is_file() and _has_levels(c):
             return str(c)
     raise UsageError(f"--prior-from {folder}: no flight folder there with a measured "
-                     "profile.csv")
+                     f"{PROFILE_NAME}")
 
 
 def _has_levels(path: Any) -> bool:

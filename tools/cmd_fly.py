@@ -26,7 +26,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
 
-from ground.folders import RAWLOG_NAME, SUMMARY_NAME, TRUTH_NAME, default_flight_dir
+from ground.folders import (
+    PROFILE_NAME,
+    RAWLOG_NAME,
+    SONDE_RUN_NAME,
+    SUMMARY_NAME,
+    TRUTH_NAME,
+    default_flight_dir,
+)
 from tools.cmd_review import add_viewer_arguments, viewer_settings
 
 if TYPE_CHECKING:
@@ -268,7 +275,7 @@ def _sonde_cmd(fl: Flight, link: str) -> list[str]:
     cmd = cli_command("sonde", "--scenario", fl.scenario_arg,
                       "--link", link, "--proto", fl.proto, "--speed", repr(fl.speed),
                       "--truth", str(fl.flight_dir / TRUTH_NAME),
-                      "--summary-json", str(fl.flight_dir / "sonde.json"))
+                      "--summary-json", str(fl.flight_dir / SONDE_RUN_NAME))
     if fl.seed is not None:
         cmd += ["--seed", str(fl.seed)]
     if fl.proto == "ubx":  # a UBX relay of a u-blox receiver
@@ -584,7 +591,7 @@ def report(fl: Flight, sonde: Child, ground: Child, rrd: Path | None) -> list[st
     d = fl.flight_dir
     summary = _read_json(d / SUMMARY_NAME) or {}
     truth = _read_json(d / TRUTH_NAME)
-    sj = _read_json(d / "sonde.json") or {}
+    sj = _read_json(d / SONDE_RUN_NAME) or {}
     settings = summary.get("settings") or {}
     bin_m = float(settings.get("bin_m") or 50.0)
     sondes = summary.get("sondes") or []
@@ -600,7 +607,7 @@ def report(fl: Flight, sonde: Child, ground: Child, rrd: Path | None) -> list[st
     if doc is not None:
         out.append(f"sonde {doc.get('id')}: {doc.get('state', '?').replace('_', ' ')}, "
                    f"{doc.get('fixes', 0)} fixes, {doc.get('rejected_frames', 0)} damaged frames")
-    prof = read_station_profile(d / "profile.csv")
+    prof = read_station_profile(d / PROFILE_NAME)
     out.append("")
     kind = "smoothed" if doc and (doc.get("wind") or {}).get("smoothed") else "live"
     out.append(f"wind profile ({kind}, {bin_m:g} m bins; truth from the emulator):")

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from ground.folders import SUMMARY_NAME, TRUTH_NAME
+from ground.folders import PROFILE_NAME, SONDE_RUN_NAME, SUMMARY_NAME, TRUTH_NAME
 from protocol.impair import ImpairmentParams
 from tools.cmd_fly import (
     GROUND_GRACE_S,
@@ -438,7 +438,7 @@ def network_report(fl: Flight, stations: list[Child], hub: Child, net: Network) 
     """The closing lines (stdout)."""
     d = fl.flight_dir
     truth = _read_json(d / TRUTH_NAME)
-    sj = _read_json(d / "sonde.json") or {}
+    sj = _read_json(d / SONDE_RUN_NAME) or {}
     sim = sj.get("sim_time_s")
     out = [f"{fl.scenario.name}: {fl.proto} to {net.n} stations and a hub over "
            f"{net.url}, paced {fl.speed:g}x" + (f"; {sim:.0f} s of flight in {fl.wall_s:.1f} s"
@@ -450,7 +450,7 @@ def network_report(fl: Flight, stations: list[Child], hub: Child, net: Network) 
     merged = _read_json(hub_dir) if hub_dir is not None else None
     mstats = ((merged or {}).get("merge") or {}).get("stations") or {}
     bin_m = float(((merged or {}).get("settings") or {}).get("bin_m") or 50.0)
-    merged_prof = read_station_profile(hub_dir.parent / "profile.csv") \
+    merged_prof = read_station_profile(hub_dir.parent / PROFILE_NAME) \
         if hub_dir is not None else None
     merged_bins = bins_of(merged_prof, bin_m)
     out.append("")
@@ -458,7 +458,7 @@ def network_report(fl: Flight, stations: list[Child], hub: Child, net: Network) 
     for i, c in enumerate(stations):
         summ = _read_json(d / c.name / SUMMARY_NAME) or {}
         sd = (summ.get("sondes") or [{}])[0]
-        bins = profile_bins(d / c.name / "profile.csv", bin_m)
+        bins = profile_bins(d / c.name / PROFILE_NAME, bin_m)
         lc = net.link_counters[i] if i < len(net.link_counters) else {}
         got = f"{100.0 * lc['delivered'] / max(lc['packets_in'], 1):5.1f} %" \
             if lc.get("packets_in") else "    ?  "

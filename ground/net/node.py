@@ -645,7 +645,7 @@ class HubNode:
             self.publish_products(o)
             if self.opts.flight_dir is not None:
                 d = self.opts.flight_dir / sonde_file_tag(s)
-                self.result.written += [d / "fixes.csv", *self._write_files(o)]
+                self.result.written += [d / FIXES_NAME, *self._write_files(o)]
             self._keep_connection()
 
     def _keep_connection(self) -> None:

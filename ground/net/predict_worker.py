@@ -8,9 +8,9 @@ new_predictor` is the :class:`ground.net.hub.CoreSettings` factory): a proxy's `
 only queues the station update, and the node sends what was queued to the worker process in
 batches (:meth:`PredictionWorker.flush`). The worker runs one real predictor per proxy
 (``make_predictor()``, the same factory a station uses), at a lower OS priority
-(``os.nice`` and Linux's ``SCHED_IDLE``: ``ground.viz.procs.helper_of_the_parent``), and feeds it every update in the order the core published them - one queue,
-one process: the same calls as in the hub's process, in the same order, so the same
-predictions, later. After each batch it sends back, per predictor that changed (a new
+(``os.nice`` and Linux's ``SCHED_IDLE``: ``ground.viz.procs.helper_of_the_parent``), and
+feeds it every update in the order the core published them - one queue, one process: the
+same calls as in the hub's process, in the same order, so the same predictions, later. After each batch it sends back, per predictor that changed (a new
 prediction, payload or CARP; a release, landing or smoothing), its state: the latest
 prediction, the CARP section and the summary's prediction sections (:class:`PredictorState`),
 and per predictor it touched how far it has read (:attr:`RemotePredictor.lag_s`). The

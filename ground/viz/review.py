@@ -29,7 +29,6 @@ from ground.viz.recording import FlightRecording
 log = logging.getLogger(__name__)
 
 
-
 def read_truth_wind(path: str | os.PathLike) -> tuple[list[float], list[float], list[float]]:
     """(altitude m MSL, wind east, wind north) of a truth file's ``wind`` columns (the
     emulator's ``--truth``, format chutewind-truth/1, docs/sonde.md). GroundError if it has
