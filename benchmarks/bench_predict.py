@@ -3,7 +3,7 @@ predicted landing is, and how often the truth falls inside the CEP it claims.
 
     .venv/bin/python benchmarks/bench_predict.py [--soundings N] [--seeds 3] [--g12-seeds 1]
                                                  [--payload-seeds 4] [--no-carp] [--jobs N]
-                                                 [--sonde-only] [--json PATH]
+                                                 [--sonde-only | --payload-only] [--json PATH]
 
 A line per flight on stderr as it lands (its ``boundary_layer`` misses at the quarters), the
 tables on stdout at the end; the JSON keeps every scored prediction (``scored``) beside the
@@ -58,7 +58,10 @@ CARP's CEP50/CEP90. ``payload`` and ``cost`` as below.
   aircraft ``delay`` s after the sonde, predicted from the sonde (``PayloadPlan(delay_s)``), vs
   the payload flown by the physics from the aircraft's position then through the scenario wind
   (steady, and drifting 1.8 m/s per hour), at three moments: when the payload leaves, when the
-  sonde is half-way down, and when the sonde has landed (target: median < 30 m at 10,000 ft).
+  sonde is half-way down, and when the sonde has landed (target: median < 30 m at 10,000 ft);
+  and how often payloads drawn with their own errors (``ErrorSources()``: mass, drag, area,
+  horizontal drag, release timing; ``PAYLOAD_TRUTHS`` per case) land inside the predicted
+  CEP50 and CEP90. ``--payload-only``: this part alone.
 - ``cost``: prediction time per update, and the station's wall time on one flight with and
   without the predictor (baseline: the same flight, same run) and with a fresh flight of the
   remaining fall at every prediction (the template reuse switched off).
@@ -73,7 +76,7 @@ import platform
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -85,7 +88,16 @@ from harness import emulate, sonde_of, with_seed  # noqa: E402
 
 from firmware_sim.scenario import Scenario, load_scenario  # noqa: E402
 from firmware_sim.world import Truth  # noqa: E402
-from ground.carp import Approach, ErrorSources, Payload, Target, gauss_markov_paths
+from ground.carp import (
+    Approach,
+    Drop,
+    ErrorSources,
+    Payload,
+    Target,
+    fly_payload,
+    gauss_markov_paths,
+    monte_carlo,
+)
 from ground.predict import (
     CarpPlan,
     LivePredictor,
@@ -113,6 +125,9 @@ METHODS = ("persistence", "boundary_layer", "prior_1ms", "prior_2ms", "prior_4ms
 CEP90_WINDOW = (0.85, 0.95)
 CEP50_WINDOW = (0.40, 0.60)
 MISS_TARGETS_M = {"0.50": 520.0, "0.25": 850.0}
+#: payloads per payload case drawn with their own errors (ErrorSources()) to score the
+#: predicted impact's CEPs
+PAYLOAD_TRUTHS = 200
 PRIOR_GAIN = 0.30
 MEASURED_BEFORE_M = 1000.0
 #: the live CARP's Monte Carlo with the wind errors only
@@ -466,10 +481,14 @@ def check_targets(res: dict) -> dict[str, bool]:
 
 
 # --- the payload -------------------------------------------------------------------------------
-def payload_truth(scn: Scenario, truth: Truth, payload: Payload, delay_s: float
-                  ) -> tuple[float, float]:
+def payload_truth(scn: Scenario, truth: Truth, payload: Payload, delay_s: float, *,
+                  members: int = 0, seed: int = 0
+                  ) -> tuple[tuple[float, float], np.ndarray, np.ndarray]:
     """The payload leaving the aircraft ``delay_s`` after the sonde, flown by the physics in
-    the scenario's wind (its time-varying part included): its impact (lat, lon)."""
+    the scenario's wind (its time-varying part included): its nominal impact (lat, lon), and
+    ``members`` payloads whose own mass, drag, area, horizontal drag and release timing are
+    drawn from ``ErrorSources()`` (the CARP's, seed ``seed``; no wind errors: each flies
+    through the true wind) as (lat, lon) arrays."""
     rel = scn.release
     p0 = truth.release_pos_m + truth.v_aircraft_ms * delay_s
     r = Release(alt_msl_m=rel.alt_msl_m, heading_deg=rel.heading_deg,
@@ -478,7 +497,15 @@ def payload_truth(scn: Scenario, truth: Truth, payload: Payload, delay_s: float
     tr = simulate(payload.body(), r, scn.wind.field, ground_msl_m=rel.ground_msl_m,
                   record_every=None)
     lat, lon = truth.chart.to_geodetic(tr.impact_pos_m[0, 0], tr.impact_pos_m[0, 1])
-    return float(lat), float(lon)
+    if members < 2:
+        return (float(lat), float(lon)), np.empty(0), np.empty(0)
+    drop = Drop(payload, r, rel.ground_msl_m, fly_payload(payload, r, scn.wind.field,
+                                                         rel.ground_msl_m),
+                (float(truth.v_aircraft_ms[0]), float(truth.v_aircraft_ms[1])))
+    own = replace(ErrorSources(), wind_sigma_scale=0.0)
+    disp = monte_carlo(drop, scn.wind.field, None, own, members=members, seed=seed)
+    mlat, mlon = truth.chart.to_geodetic(disp.east_m, disp.north_m)
+    return (float(lat), float(lon)), np.asarray(mlat), np.asarray(mlon)
 
 
 def drifting(scn_path: Path, drift_ms_per_s: float, tmp: Path) -> Path:
@@ -500,13 +527,16 @@ def bench_payload(seeds: int, delays: tuple[float, ...]) -> dict:
                  "drift_1.8ms_per_h": drifting(SCENARIO_DIR / "c9_10k.toml", 0.0005,
                                                Path(tmpd))}
         for label, path in cases.items():
-            err: dict[str, list[float]] = {"at_payload_release": [], "sonde_half_way": [],
-                                           "sonde_landed": []}
+            stages = ("at_payload_release", "sonde_half_way", "sonde_landed")
+            err: dict[str, list[float]] = {k: [] for k in stages}
+            inside: dict[str, list[tuple[float, float]]] = {k: [] for k in stages}
             for seed in range(1, seeds + 1):
                 scn = with_seed(load_scenario(path), seed)
                 truth, chunks = emulate(scn)
                 for delay in delays:
-                    tlat, tlon = payload_truth(scn, truth, payload, delay)
+                    (tlat, tlon), mlat, mlon = payload_truth(
+                        scn, truth, payload, delay, members=PAYLOAD_TRUTHS,
+                        seed=1000 * seed + int(delay))
                     seen: list = []
                     sonde = sonde_of(scn)
                     st = Station(sonde, ground_msl_m=scn.release.ground_msl_m)
@@ -526,14 +556,22 @@ def bench_payload(seeds: int, delays: tuple[float, ...]) -> dict:
                                   if u.t_s is not None and u.t_s >= t_rel + delay), None)
                     mid = next((u.prediction for u in seen
                                 if u.prediction.from_alt_msl_m <= half), None)
-                    for k, p in (("at_payload_release", first), ("sonde_half_way", mid),
-                                 ("sonde_landed", s.payload)):
+                    for k, p in zip(stages, (first, mid, s.payload), strict=True):
                         if p is not None:
                             err[k].append(distance_m(p.lat_deg, p.lon_deg, tlat, tlon))
+                            e, n = LocalChart(p.lat_deg, p.lon_deg).to_enu(mlat, mlon)
+                            d = np.hypot(e, n)
+                            inside[k].append((float(np.mean(d <= p.cep50_m)),
+                                              float(np.mean(d <= p.cep90_m))))
             out[label] = {k: {"median_m": round(pct(v, 50), 1), "p90_m": round(pct(v, 90), 1),
-                              "max_m": round(max(v), 1), "cases": len(v)}
+                              "max_m": round(max(v), 1), "cases": len(v),
+                              "own_errors_within_cep50": round(float(np.mean(
+                                  [x[0] for x in inside[k]])), 3),
+                              "own_errors_within_cep90": round(float(np.mean(
+                                  [x[1] for x in inside[k]])), 3)}
                           for k, v in err.items()}
     out["delays_s"] = list(delays)
+    out["truths_per_case"] = PAYLOAD_TRUTHS
     out["payload"] = payload.as_json()
     return out
 
@@ -633,11 +671,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-carp", action="store_true", help="skip the live CARP drops")
     ap.add_argument("--sonde-only", action="store_true",
                     help="only the sonde's landing predictions (no payload, no cost)")
+    ap.add_argument("--payload-only", action="store_true",
+                    help="only the payload released after the sonde (1-2 minutes)")
     ap.add_argument("--jobs", type=int, default=1,
                     help="worker processes for the flights (the same results)")
     ap.add_argument("--json", default=str(REPO / "benchmarks/results/bench_predict.json"))
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
+    if args.payload_only:
+        doc = {"benchmark": "bench_predict", "python": sys.version.split()[0],
+               "machine": platform.machine(), "payload": report_payload(args.payload_seeds)}
+        return write_doc(doc, args.json, t0)
     flights: dict = {}
     sonde = bench_sonde(args.soundings, args.seeds, args.g12_seeds, not args.no_carp, flights,
                         args.jobs)
@@ -648,23 +692,35 @@ def main(argv: list[str] | None = None) -> int:
                      f"{PRIOR_LENGTH_M:.0f} m, sigma stated; prior_10ms_off: truth + 10 m/s "
                      "constant, sigma the fitted default"}
     if not args.sonde_only:
-        doc["payload"], doc["cost"] = report_payload_and_cost(args.payload_seeds, flights)
+        doc["payload"] = report_payload(args.payload_seeds)
+        doc["cost"] = report_cost(flights)
+    return write_doc(doc, args.json, t0)
+
+
+def write_doc(doc: dict, path: str, t0: float) -> int:
     doc["wall_s"] = round(time.perf_counter() - t0, 1)
-    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.json).write_text(json.dumps(doc, indent=1) + "\n")
-    print(f"wrote {args.json} ({doc['wall_s']} s)")
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    Path(path).write_text(json.dumps(doc, indent=1) + "\n")
+    print(f"wrote {path} ({doc['wall_s']} s)")
     return 0
 
 
-def report_payload_and_cost(payload_seeds: int, flights: dict) -> tuple[dict, dict]:
-    """The payload and cost parts, printed; their results."""
+def report_payload(payload_seeds: int) -> dict:
+    """The payload part, printed; its results."""
     payload = bench_payload(payload_seeds, (10.0, 30.0, 60.0))
     print(f"payload (C-9 112 kg, same aircraft {payload['delays_s']} s after the sonde), "
           "c9_10k, error of the predicted impact:")
     for label in ("steady", "drift_1.8ms_per_h"):
         for k, v in payload[label].items():
             print(f"  {label:18s} {k:19s} median {v['median_m']:7.1f} m  p90 {v['p90_m']:7.1f}"
-                  f"  max {v['max_m']:7.1f}  ({v['cases']} cases)")
+                  f"  max {v['max_m']:7.1f}  ({v['cases']} cases); payloads with their own "
+                  f"errors inside CEP50 {v['own_errors_within_cep50']:.0%}, CEP90 "
+                  f"{v['own_errors_within_cep90']:.0%}")
+    return payload
+
+
+def report_cost(flights: dict) -> dict:
+    """The cost part, printed; its results."""
     cost = bench_cost(flights)
     print(f"cost: {cost['predictor_ms_per_prediction']} ms per prediction "
           f"({cost['predictions']} predictions, {cost['full_flights']} full flights); station "
@@ -672,7 +728,7 @@ def report_payload_and_cost(payload_seeds: int, flights: dict) -> tuple[dict, di
           f"flight every time {cost['fresh_flights_s']} s (x{cost['ratio_fresh_over_template']}"
           f" the predictor's cost; template vs fresh <= {cost['template_vs_fresh_max_m']} m); "
           f"live share of one core {cost['predictor_share_of_one_core_live']:.2%}")
-    return payload, cost
+    return cost
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """A flight folder read back (``chutewind replay`` and ``review``): its raw log, the settings
 the flight ran with (sonde, ground elevation, bins and units: its ``summary.json``'s
-``settings``) and the emulator's truth beside it (``truth.json``, from ``chutewind fly``).
+``settings``; the prediction options: its ``prediction.options``) and the emulator's truth
+beside it (``truth.json``, from ``chutewind fly``).
 
 A path that is not a folder is taken as the recording itself, without settings.
 """
@@ -12,6 +13,7 @@ import logging
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from ground.errors import GroundError
 from ground.folders import RAWLOG_NAME, SUMMARY_NAME, TRUTH_NAME
@@ -32,6 +34,9 @@ class FlightInput:
     bin_m: float | None = None
     units: str | None = None
     truth: Path | None = None
+    #: the prediction options recorded (``tools.predict_args.apply_recorded``;
+    #: ``{"no_predict": True}``: the flight ran without predictions)
+    prediction: dict[str, Any] | None = None
 
 
 def resolve_input(path: str | os.PathLike) -> FlightInput:
@@ -57,13 +62,19 @@ def resolve_input(path: str | os.PathLike) -> FlightInput:
 
 
 def _settings_from_summary(path: Path, inp: FlightInput) -> None:
-    """The sonde, ground, bin and units a flight ran with (its summary's ``settings``)."""
+    """The sonde, ground, bin and units a flight ran with (its summary's ``settings``) and
+    its prediction options (``prediction.options``)."""
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         log.warning("%s: cannot read the flight's settings (%s); using the defaults", path, exc)
         return
-    st = doc.get("settings") if isinstance(doc, dict) else None
+    if not isinstance(doc, dict):
+        return
+    pred = doc.get("prediction")
+    opts = pred.get("options") if isinstance(pred, dict) else None
+    inp.prediction = opts if isinstance(opts, dict) else None
+    st = doc.get("settings")
     if not isinstance(st, dict):
         return
     g = st.get("ground_msl_m")

@@ -16,12 +16,8 @@ from typing import Any
 from physics.units import FT_M
 from tools.errors import UsageError
 
-#: the choices of --below and the default --prior-sigma-ms, as ground.predict.below states
-#: them (repeated here so that --help does not import the station; a test checks they agree)
-BELOW_CHOICES = ("boundary_layer", "persistence")
-PRIOR_SIGMA_DEFAULT = 2.744
-#: the choices of --profile-format: "auto" and physics.profiles.FORMATS (repeated for the same
-#: reason; the same test checks them)
+#: the choices of --profile-format: "auto" and physics.profiles.FORMATS (repeated here so that
+#: --help does not import the station; a test checks they agree)
 PROFILE_FORMATS = ("auto", "profile", "uwyo-csv", "uwyo-text", "sharppy", "igra2", "iem-json")
 
 EPILOG = """\
@@ -35,7 +31,7 @@ example:
 """
 
 
-def _floats(text: str, what: str, n: tuple[int, ...]) -> list[float]:
+def comma_floats(text: str, what: str, n: tuple[int, ...]) -> list[float]:
     try:
         vals = [float(v) for v in text.split(",")]
     except ValueError:
@@ -121,7 +117,7 @@ def _sources(args: argparse.Namespace) -> Any:
     if args.cdx_range.strip().lower() == "none":
         cdx = None
     else:
-        lo, hi = _floats(args.cdx_range, "--cdx-range", (2,))
+        lo, hi = comma_floats(args.cdx_range, "--cdx-range", (2,))
         cdx = (lo, hi)
     return ErrorSources(mass_rel_sigma=args.sigma_mass_pct / 100.0,
                         cd_vertical_rel_sigma=args.sigma_cd_pct / 100.0,
@@ -199,7 +195,7 @@ def run(args: argparse.Namespace) -> int:
     from ground.predict import add_carp_to_map
     from physics.profiles import read_profile
 
-    lat, lon, *rest = _floats(args.target, "--target", (2, 3))
+    lat, lon, *rest = comma_floats(args.target, "--target", (2, 3))
     target = Target(lat, lon, rest[0] if rest else 0.0)
     if args.altitude_ft is not None:
         agl_m = args.altitude_ft * FT_M
@@ -261,139 +257,3 @@ def run(args: argparse.Namespace) -> int:
             if f:
                 print(f"wrote            {f}")
     return 0
-
-
-# --- the same inside the ground station (chutewind ground / replay) --------------------------
-def add_prediction_arguments(p: argparse.ArgumentParser) -> None:
-    """The station's prediction options (for ``chutewind ground`` and ``replay``)."""
-    g = p.add_argument_group(
-        "impact prediction and CARP",
-        "the sonde's predicted landing is always computed when the ground elevation is "
-        "known; give a payload to predict its impact, and a target for the live CARP")
-    g.add_argument("--prior", metavar="FILE",
-                   help="prior wind profile (a forecast or an earlier sounding: profile CSV, "
-                        "UWyo, SHARPpy, IGRA 2, IEM JSON), blended below the sonde with what "
-                        "it measures")
-    g.add_argument("--prior-station", metavar="ID",
-                   help="which station's sounding of a --prior file of several (IEM JSON)")
-    g.add_argument("--prior-index", type=int, default=0, metavar="N",
-                   help="which sounding of a --prior file of several (0 = first)")
-    g.add_argument("--prior-from", metavar="FLIGHT_DIR",
-                   help="the prior is an earlier sonde's measured profile: FLIGHT_DIR's "
-                        "profile.csv, or the newest flight folder in FLIGHT_DIR that has one")
-    g.add_argument("--prior-sigma-ms", type=float, default=None, metavar="MS",
-                   help="the prior's 1-sigma error per component (default "
-                        f"{PRIOR_SIGMA_DEFAULT} m/s, fitted on 12-h changes of real "
-                        "soundings; checked in flight against the measured misfit)")
-    g.add_argument("--below", choices=BELOW_CHOICES, default=BELOW_CHOICES[0],
-                   help="guess of the winds below the sonde without a prior (default "
-                        f"{BELOW_CHOICES[0]}: fitted on real soundings; persistence: the "
-                        "wind at the sonde held to the ground)")
-    g.add_argument("--payload", metavar="C-9|G-12", help="the full-size payload")
-    g.add_argument("--mass-kg", type=float, metavar="KG", help="payload mass (kg)")
-    g.add_argument("--payload-delay-s", type=float, default=None, metavar="S",
-                   help="the payload leaves the same aircraft S s after the sonde (default 0 "
-                        "when --payload is given)")
-    g.add_argument("--target", metavar="LAT,LON[,ELEV_M]", help="CARP target")
-    g.add_argument("--heading", type=float, metavar="DEG", help="CARP run-in heading")
-    g.add_argument("--kias", type=float, metavar="KT", help="CARP airspeed")
-    g.add_argument("--altitude-ft", type=float, metavar="FT", help="CARP release, ft AGL")
-    g.add_argument("--carp-members", type=int, default=1000, metavar="N",
-                   help="Monte Carlo members of the final CARP (default 1000)")
-    g.add_argument("--predict-every-s", type=float, default=1.0, metavar="S",
-                   help="seconds of data between sonde predictions (default 1)")
-    g.add_argument("--no-predict", action="store_true", help="no impact predictions")
-
-
-def live_predictor_from_args(args: argparse.Namespace, sonde: Any,
-                             ground_msl_m: float | None, bin_m: float) -> Any:
-    """The :class:`ground.predict.LivePredictor` the options ask for (None with
-    ``--no-predict``). UsageError / GroundError for inconsistent options."""
-    from ground.carp import Approach, Payload, Target
-    from ground.predict import CarpPlan, LivePredictor, PayloadPlan, PredictConfig
-
-    if getattr(args, "no_predict", False):
-        return None
-    prior = prior_from_args(args)
-    payload = None
-    if args.payload is not None:
-        if args.mass_kg is None:
-            raise UsageError("--payload needs --mass-kg")
-        if not (math.isfinite(args.mass_kg) and args.mass_kg > 0):
-            raise UsageError(f"--mass-kg must be > 0, got {args.mass_kg}")
-        payload = Payload.from_system(args.payload, args.mass_kg)
-    elif args.mass_kg is not None or args.payload_delay_s is not None:
-        raise UsageError("--mass-kg and --payload-delay-s need --payload")
-    carp = None
-    carp_opts = (args.target, args.heading, args.kias, args.altitude_ft)
-    if any(v is not None for v in carp_opts):
-        if not all(v is not None for v in carp_opts) or payload is None:
-            raise UsageError("a live CARP needs --target, --heading, --kias, --altitude-ft and "
-                             "--payload/--mass-kg")
-        lat, lon, *rest = _floats(args.target, "--target", (2, 3))
-        elev = rest[0] if rest else (ground_msl_m if ground_msl_m is not None else 0.0)
-        carp = CarpPlan(Target(lat, lon, elev),
-                        Approach(args.heading, args.kias, args.altitude_ft * FT_M), payload,
-                        members=args.carp_members)
-    plan = None
-    if payload is not None:
-        plan = PayloadPlan(payload, delay_s=args.payload_delay_s or 0.0)
-    if not (math.isfinite(args.predict_every_s) and args.predict_every_s > 0):
-        raise UsageError(f"--predict-every-s must be > 0, got {args.predict_every_s}")
-    sigma = args.prior_sigma_ms
-    if sigma is not None and not (math.isfinite(sigma) and sigma > 0):
-        raise UsageError(f"--prior-sigma-ms must be > 0, got {sigma}")
-    if sigma is not None and prior is None:
-        raise UsageError("--prior-sigma-ms needs --prior or --prior-from")
-    return LivePredictor(sonde, ground_msl_m=ground_msl_m, prior=prior,
-                         config=PredictConfig(min_interval_s=args.predict_every_s,
-                                              below=args.below, prior_sigma_ms=sigma),
-                         payload=plan, carp=carp, bin_m=bin_m)
-
-
-def prior_from_args(args: argparse.Namespace) -> Any:
-    """The prior profile ``--prior`` / ``--prior-from`` ask for, or None. UsageError for
-    both at once or a flight folder without a measured profile; ProfileError and
-    FileNotFoundError from the reader."""
-    from physics.profiles import read_profile
-
-    if args.prior and args.prior_from:
-        raise UsageError("give --prior or --prior-from, not both")
-    if args.prior_from:
-        return read_profile(earlier_profile(args.prior_from))
-    if args.prior:
-        return read_profile(args.prior, index=args.prior_index, station=args.prior_station)
-    if args.prior_station is not None or args.prior_index:
-        raise UsageError("--prior-station and --prior-index need --prior")
-    return None
-
-
-def earlier_profile(folder: str) -> str:
-    """The measured profile of an earlier sonde: ``folder/profile.csv``, else that of the
-    newest flight folder inside ``folder`` (their names are UTC times) that has one with
-    levels. UsageError if there is none."""
-    from pathlib import Path
-
-    from ground.folders import PROFILE_NAME
-
-    d = Path(folder)
-    if not d.is_dir():
-        raise UsageError(f"--prior-from {folder}: not a folder")
-    candidates = [d / PROFILE_NAME] + [p / PROFILE_NAME for p in
-                                        sorted((q for q in d.iterdir() if q.is_dir()),
-                                               reverse=True)]
-    for c in candidates:
-        if c.is_file() and _has_levels(c):
-            return str(c)
-    raise UsageError(f"--prior-from {folder}: no flight folder there with a measured "
-                     f"{PROFILE_NAME}")
-
-
-def _has_levels(path: Any) -> bool:
-    """True when a profile CSV holds at least one level after its header."""
-    try:
-        lines = [ln for ln in path.read_text(encoding="utf-8", errors="replace").splitlines()
-                 if ln.strip() and not ln.lstrip().startswith("#")]
-    except OSError:
-        return False
-    return len(lines) > 1

@@ -53,7 +53,7 @@ def add_core_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("--progress-s", metavar="S", type=float, default=5.0,
                    help="seconds between progress lines (default 5)")
-    from tools.cmd_carp import add_prediction_arguments
+    from tools.predict_args import add_prediction_arguments
 
     add_prediction_arguments(p)
 
@@ -333,9 +333,9 @@ def run(args: argparse.Namespace) -> int:
     from ground.session import ProductPaths
     from protocol.links import parse_link
     from protocol.links.spec import FileSpec
-    from tools.cmd_carp import live_predictor_from_args
     from tools.cmd_review import viewer_settings
     from tools.netopts import publish_settings
+    from tools.predict_args import live_predictor_from_args
 
     kwargs = station_settings(args)
     view = viewer_settings(args)
@@ -446,6 +446,7 @@ def _start_station(setup: _Setup, link: Any, kind: str) -> tuple[Any, Any, Any, 
     from ground.station import Station
     from protocol.links.spec import MqttSpec
     from tools.netopts import start_publishing
+    from tools.predict_args import summary_hook as predict_summary_hook
 
     args, live, paths, clock, is_file = (setup.args, setup.live, setup.paths, setup.clock,
                                          setup.is_file)
@@ -459,7 +460,7 @@ def _start_station(setup: _Setup, link: Any, kind: str) -> tuple[Any, Any, Any, 
         station.subscribe(live.observe)
     net = None if setup.publishing is None else start_publishing(
         args, setup.publishing, station, live, clock, not is_file)
-    summary_hook = None if live is None else live.apply_to_summary
+    summary_hook = predict_summary_hook(live)
     if net is not None:
         summary_hook = net.summary_hook(summary_hook)
     rrd = _recording_path(args, paths, is_file)

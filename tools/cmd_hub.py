@@ -111,9 +111,9 @@ def run(args: argparse.Namespace) -> int:
     from ground.net.hub import CoreSettings
     from ground.net.node import HubNode, HubOptions
     from ground.predict import LivePredictor
-    from tools.cmd_carp import live_predictor_from_args
     from tools.cmd_ground import end_on_stdin_eof, station_settings, stop_on_signals
     from tools.errors import UsageError
+    from tools.predict_args import live_predictor_from_args
 
     prog = "chutewind hub"
     spec = broker_spec(args.broker, "--broker")

@@ -1,8 +1,9 @@
 """``chutewind replay RAWLOG``: the ground station over a raw log, same products.
 
-Given the same options (sonde, ground elevation, bins, units) as the live run, the fixes CSV,
-profile CSV(s) and summary JSON are byte-identical to the live run's: the station depends only
-on the recorded chunks. See docs/ground.md.
+Given the same options (sonde, ground elevation, bins, units, predictions) as the live run -
+a flight folder brings its own -, the fixes CSV, profile CSV(s) and summary JSON are
+byte-identical to the live run's: the station depends only on the recorded chunks. See
+docs/ground.md.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from tools.cmd_ground import (
     stop_on_signals,
     write_prediction_maps,
 )
+from tools.predict_args import DEFAULTS as PREDICTION_DEFAULTS
 
 
 def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -29,9 +31,11 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                     "live ones.")
     p.add_argument("rawlog", metavar="RAWLOG",
                    help="a raw log (raw.cwlog), or a flight folder: its raw log, with the "
-                        "sonde, ground elevation, bins and units it ran with unless given")
+                        "sonde, ground elevation, bins, units and prediction options it ran "
+                        "with unless given")
     add_station_arguments(p)
-    p.set_defaults(units=None)     # a flight folder's own units, else m
+    # a flight folder's own units and prediction options, else m and the defaults
+    p.set_defaults(units=None, **dict.fromkeys(PREDICTION_DEFAULTS))
     return p
 
 
@@ -43,11 +47,12 @@ def run(args: argparse.Namespace) -> int:
     from protocol.clock import VirtualClock
     from protocol.links import FileSourceLink
     from protocol.rawlog import is_rawlog
-    from tools.cmd_carp import live_predictor_from_args
+    from tools.predict_args import apply_recorded, live_predictor_from_args, summary_hook
 
     prog = "chutewind replay"
     inp = resolve_input(args.rawlog)
     args.rawlog = str(inp.source)
+    notes = apply_recorded(args, inp.prediction)
     if args.units is None:
         args.units = inp.units or "m"
     kwargs = station_settings(args)
@@ -71,6 +76,9 @@ def run(args: argparse.Namespace) -> int:
     live = live_predictor_from_args(args, kwargs["sonde"], kwargs["ground_msl_m"],
                                     kwargs["bin_m"])
     paths.prepare()
+    if not args.quiet:
+        for note in notes:
+            print(f"{prog}: warning: {note}", file=sys.stderr)
     clock = VirtualClock()
     link = FileSourceLink(args.rawlog, timing="fast", file_kind="rawlog", clock=clock)
     station = Station(clock=clock, **kwargs)
@@ -80,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
                       source_kind="rawlog", units=args.units,
                       progress_interval_s=args.progress_s,
                       progress=None if args.quiet else progress_printer(prog), link_clock=clock,
-                      summary_hook=None if live is None else live.apply_to_summary)
+                      summary_hook=summary_hook(live))
     with stop_on_signals(session):
         session.run()
     report_end(prog, session, args)

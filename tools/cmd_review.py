@@ -86,9 +86,10 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    help="a truth file (chutewind sonde --truth) to draw beside the estimates "
                         "(default: the flight folder's truth.json)")
     p.add_argument("--quiet", action="store_true", help="no messages on stderr")
-    from tools.cmd_carp import add_prediction_arguments
+    from tools.predict_args import add_prediction_arguments
 
-    add_prediction_arguments(p)       # as chutewind ground: the same options, the same numbers
+    # as chutewind ground: the same options, the same numbers (a folder's own unless given)
+    add_prediction_arguments(p, from_folder=True)
     add_viewer_arguments(p, "none")
     return p
 
@@ -99,9 +100,11 @@ def run(args: argparse.Namespace) -> int:
     from ground.sonde import DEFAULT_SONDE, load_sonde_file
     from ground.viz.review import review_recording
     from tools.errors import UsageError
+    from tools.predict_args import apply_recorded
 
     prog = "chutewind review"
     inp = resolve_input(args.source)
+    notes = apply_recorded(args, inp.prediction)
     for name in ("ground_msl", "bin_m"):
         v = getattr(args, name)
         if v is not None and not math.isfinite(v):
@@ -118,9 +121,12 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else inp.source.parent / REVIEW_NAME
     if out.resolve() == inp.source.resolve():
         raise UsageError(f"--out {out} is the input itself")
-    from tools.cmd_carp import live_predictor_from_args
+    from tools.predict_args import live_predictor_from_args
 
     live = live_predictor_from_args(args, sonde, ground, bin_m)
+    if not args.quiet:
+        for note in notes:
+            print(f"{prog}: warning: {note}", file=sys.stderr)
     res = review_recording(inp.source, out, sonde=sonde, ground_msl_m=ground, bin_m=bin_m,
                            truth=truth, keep_open=view["mode"] == "serve", predictor=live,
                            **view)

@@ -21,13 +21,14 @@ from ground.carp import (
     Deviations,
     Dispersion,
     Drop,
-    ErrorSources,
     Payload,
     WindErrors,
+    dispersion_stats,
     fly_payload,
     monte_carlo,
     similarity,
     solve_carp,
+    wind_response,
 )
 from ground.errors import GroundError
 from ground.geoexport import (
@@ -53,6 +54,7 @@ from physics.errors import PhysicsError
 from physics.geodesy import LocalChart
 from physics.profiles import WindProfile
 from physics.trajectory import Release, fly_from
+from physics.wind import WindField
 
 log = logging.getLogger(__name__)
 
@@ -111,6 +113,20 @@ def composite_profile(measured: WindProfile | None, below: WindBelow | None,
                        np.concatenate(s)[idx], source="measured+assumed", fmt="composite")
 
 
+@dataclass(frozen=True, eq=False)
+class _OwnErrors:
+    """A payload's own errors about its nominal drop: the drop, the wind it was flown
+    through, its 0.5 CDx Ax / m (m^2/kg), the members' impacts (m, about the aim) and
+    whether the sonde had landed (the profile then is all measured)."""
+
+    drop: Drop
+    wind: WindField
+    kx_m2kg: float
+    east_m: NDArray[np.float64]
+    north_m: NDArray[np.float64]
+    landed: bool = False
+
+
 @dataclass(eq=False)
 class _Sonde:
     id: str
@@ -135,6 +151,8 @@ class _Sonde:
     payload_offset: tuple[float, float, float] | None = None         # e, n, dt_s
     payload_t_s: float | None = None
     payload: ImpactPrediction | None = None
+    payload_spread: dict[str, float] | None = None        # cep50_m, ... (_payload_spread)
+    payload_own: _OwnErrors | None = None
     carp_t_s: float | None = None
     errors: int = 0
 
@@ -193,6 +211,9 @@ class LivePredictor:
         self.carp_dispersion: Dispersion | None = None
         self.carp_profile: WindProfile | None = None
         self.carp_final = False
+        #: the options that made it, as a command line gives them (tools.predict_args;
+        #: the summary's ``prediction.options``, which a replay of the folder reads back)
+        self.options: dict[str, Any] | None = None
         self._observers: list[Callable[[PredictionUpdate], None]] = []
 
     # --- wiring --------------------------------------------------------------------------------
@@ -432,6 +453,7 @@ class LivePredictor:
                 t_s - s.payload_t_s >= self.cfg.payload_interval_s:
             s.payload_t_s = t_s
             s.payload_offset = self._payload_offset(s, plan)
+            s.payload_spread = self._payload_spread(s, plan, final=final)
         de, dn, dt = s.payload_offset
         lat, lon = s.chart.to_geodetic(base.east_m + de, base.north_m + dn)
         method = "sonde_track" if (de, dn) == self._release_shift(s, plan) else \
@@ -440,7 +462,8 @@ class LivePredictor:
         p = replace(base, kind=ImpactKind.PAYLOAD, t_s=t_s, time_utc_s=when,
                     lat_deg=float(lat), lon_deg=float(lon),
                     east_m=base.east_m + de, north_m=base.north_m + dn,
-                    time_to_impact_s=base.time_to_impact_s + dt, method=method)
+                    time_to_impact_s=base.time_to_impact_s + dt, method=method,
+                    **(s.payload_spread or {}), members=self.cfg.carp_live_members)
         s.payload = p
         self.counters["payload_predictions"] += 1
         self._publish(PredictionUpdate("payload_impact", s.id, t_s, p))
@@ -477,6 +500,47 @@ class LivePredictor:
         (pe, pn, pt), (se, sn, st) = out
         return de + float(pe - se), dn + float(pn - sn), dt + float(pt - st)
 
+    def _payload_spread(self, s: _Sonde, plan: PayloadPlan, *, final: bool
+                        ) -> dict[str, float]:
+        """The spread of a payload's impact about its sonde-track prediction, as the CARP's:
+        its own errors (:meth:`_payload_own_errors`) plus those of the winds still below the
+        sonde (the model of the sonde's own prediction, by the linear response of the
+        payload's nominal fall; none once it has landed)."""
+        if s.payload_own is None or (final and not s.payload_own.landed):
+            s.payload_own = self._payload_own_errors(s, plan)
+        own = s.payload_own
+        east, north = own.east_m, own.north_m
+        draw = self._wind_errors(s)
+        if draw is not None:
+            dev = draw(np.random.default_rng(self.cfg.seed), east.size)
+            de, dn = wind_response(own.drop.fall, own.kx_m2kg, own.wind, dev)
+            east, north = east + de, north + dn
+        return dispersion_fields(dispersion_stats(east, north, own.drop.aim_m))
+
+    def _payload_own_errors(self, s: _Sonde, plan: PayloadPlan) -> _OwnErrors:
+        """The payload's own errors - mass, drag, area, horizontal drag and release timing
+        (``plan.sources``) - as a Monte Carlo of its drop from where the aircraft was
+        ``delay_s`` after the sonde, through the best profile (at the first payload prediction
+        and once the sonde has landed: 0.4 s each). The profile's own errors do not enter: the sonde
+        flew through the winds it measured."""
+        assert s.release_pos is not None and self.ground_msl_m is not None
+        z = float(s.release_pos[2])
+        wind = self.best_profile(s.id, z).field()
+        ve, vn = s.aircraft_vel or (0.0, 0.0)
+        de, dn = self._release_shift(s, plan)
+        we, wn = (float(c[0]) for c in wind.components(np.array([z])))
+        ae, an = ve - we, vn - wn               # the aircraft's motion through the air
+        release = Release(alt_msl_m=z, heading_deg=math.degrees(math.atan2(ae, an)) % 360.0,
+                          tas_ms=math.hypot(ae, an), east_m=de, north_m=dn)
+        fall = fly_payload(plan.payload, release, wind, self.ground_msl_m)
+        drop = Drop(plan.payload, release, self.ground_msl_m, fall, (ve, vn),
+                    (float(fall.impact_m[0]), float(fall.impact_m[1])))
+        sources = replace(plan.sources, wind_sigma_scale=0.0, wind_sigma_floor_ms=0.0)
+        disp = monte_carlo(drop, wind, None, sources, members=self.cfg.carp_live_members,
+                           seed=self.cfg.seed)
+        return _OwnErrors(drop, wind, plan.payload.kx_m2kg, disp.east_m, disp.north_m,
+                          landed=s.landed is not None)
+
     def _payload_own_release(self, s: _Sonde, plan: PayloadPlan, t_s: float,
                              base: ImpactPrediction | None) -> ImpactPrediction:
         rel = plan.release
@@ -490,7 +554,7 @@ class LivePredictor:
         v0 = release.initial_state(wind, 1)[1][0]
         drop = Drop(plan.payload, release, self.ground_msl_m, fall, (float(v0[0]), float(v0[1])),
                     (float(fall.impact_m[0]), float(fall.impact_m[1])))
-        disp = monte_carlo(drop, wind, prof, ErrorSources(), members=self.cfg.carp_live_members,
+        disp = monte_carlo(drop, wind, prof, plan.sources, members=self.cfg.carp_live_members,
                            seed=self.cfg.seed, wind_errors=self._wind_errors(s))
         st = disp.stats
         lat, lon = s.chart.to_geodetic(fall.impact_m[0], fall.impact_m[1])

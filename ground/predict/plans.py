@@ -26,11 +26,14 @@ class PayloadRelease:
 @dataclass(frozen=True)
 class PayloadPlan:
     """The full-size payload: released ``delay_s`` after the sonde from the same aircraft on
-    the same run-in (the similarity case, module docstring), or at its own ``release``."""
+    the same run-in (the similarity case, module docstring), or at its own ``release``;
+    ``sources`` its own errors (mass, drag, area, horizontal drag, release timing), which
+    its predicted impact's spread carries as the CARP's does."""
 
     payload: Payload
     delay_s: float | None = 0.0
     release: PayloadRelease | None = None
+    sources: ErrorSources = ErrorSources()
 
     def __post_init__(self) -> None:
         if (self.delay_s is None) == (self.release is None):

@@ -89,7 +89,8 @@ def apply_to_summary(live: Any, summary: dict[str, Any]) -> dict[str, Any]:
                              if live.prior is not None else ""),
         "below": below_json(live),
         "wind_structure": live.structure.source,
-        "settings": live.cfg.as_json(), "counters": dict(live.counters),
+        "settings": live.cfg.as_json(), "options": live.options,
+        "counters": dict(live.counters),
         "last_error": live.last_error,
     }
     if live.ground_msl_m is None:

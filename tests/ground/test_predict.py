@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pymap3d
@@ -286,6 +287,16 @@ def test_live_predictions_converge_on_the_landing(flown) -> None:
     assert gaps.min() >= 1.0 - 1e-9
 
 
+def _later_release(delay_s: float) -> tuple[Release, tuple[float, float]]:
+    """The release of a payload leaving the sonde's aircraft ``delay_s`` later (frame of the
+    flight's release point), and the aircraft's ground velocity (m/s east, north)."""
+    rel = Release(alt_msl_m=PLAN.release_alt_msl_m, heading_deg=PLAN.heading_deg,
+                  airspeed_kias=PLAN.airspeed_kias)
+    _, v0 = rel.initial_state(WIND)
+    ve, vn = float(v0[0, 0]), float(v0[0, 1])
+    return replace(rel, east_m=delay_s * ve, north_m=delay_s * vn), (ve, vn)
+
+
 def test_payload_from_the_sonde_track(flown) -> None:
     # equal A/m: the payload leaving 20 s later from the same aircraft lands where the
     # sonde did, shifted by the aircraft's 20 s of flight - checked against the payload
@@ -294,15 +305,40 @@ def test_payload_from_the_sonde_track(flown) -> None:
     s = live.sondes[next(iter(live.sondes))]
     p = s.payload
     assert p is not None and p.method == "sonde_track"
-    rel = Release(alt_msl_m=PLAN.release_alt_msl_m, heading_deg=PLAN.heading_deg,
-                  airspeed_kias=PLAN.airspeed_kias)
-    _, v0 = rel.initial_state(WIND)
-    rel = Release(alt_msl_m=PLAN.release_alt_msl_m, heading_deg=PLAN.heading_deg,
-                  airspeed_kias=PLAN.airspeed_kias, east_m=20.0 * v0[0, 0],
-                  north_m=20.0 * v0[0, 1])
+    rel, _ = _later_release(20.0)
     tr = simulate(C9.body(), rel, WIND, ground_msl_m=GROUND, record_every=None)
     lat, lon = _truth_latlon(flight, *tr.impact_pos_m[0, :2])
     assert distance_m(p.lat_deg, p.lon_deg, lat, lon) < 15.0
+
+
+def test_the_payload_prediction_carries_the_payloads_own_spread(flown) -> None:
+    # the sonde has landed, so the winds are measured, but the payload's own mass, drag,
+    # area, horizontal drag and release timing still spread its impact: its CEPs must hold
+    # payloads drawn with those errors (ErrorSources(), the CARP's: seed 2 here, the
+    # prediction's Monte Carlo seed 0) as often as they say, like the CARP's dispersion
+    from ground.carp import Drop, ErrorSources, fly_payload, monte_carlo
+
+    flight, st, live, seen = flown
+    s = live.sondes[next(iter(live.sondes))]
+    p = s.payload
+    rel, v0 = _later_release(20.0)
+    drop = Drop(C9, rel, GROUND, fly_payload(C9, rel, WIND, GROUND), v0)
+    own = monte_carlo(drop, WIND, None, ErrorSources(wind_sigma_scale=0.0), members=2000,
+                      seed=2)
+    ref = (PLAN.ref_lat_deg, PLAN.ref_lon_deg, PLAN.release_alt_msl_m)
+    lat, lon, _ = pymap3d.enu2geodetic(own.east_m, own.north_m, GROUND - ref[2], *ref)
+    e, n = LocalChart(p.lat_deg, p.lon_deg).to_enu(lat, lon)
+    d = np.hypot(e, n)
+    # binomial scatter of 2000 draws (1.1 % at 50 %) plus the 200-member estimate of the CEPs
+    print(f"CEP50 {p.cep50_m:.0f} m holds {np.mean(d <= p.cep50_m):.1%}, CEP90 {p.cep90_m:.0f} m "
+          f"{np.mean(d <= p.cep90_m):.1%}")
+    assert abs(np.mean(d <= p.cep50_m) - 0.5) < 0.06
+    assert abs(np.mean(d <= p.cep90_m) - 0.9) < 0.04
+    assert p.cep90_m > 50.0          # 1 s of timing alone is 88 m along track
+    # while the sonde still descended, the winds below it spread the payload's impact too
+    before = [u.prediction for u in seen if u.kind == "payload_impact"
+              and u.prediction.from_alt_msl_m > GROUND + 1000.0]
+    assert before and all(q.cep90_m > p.cep90_m for q in before)
 
 
 def test_payload_not_similar_adds_the_difference() -> None:

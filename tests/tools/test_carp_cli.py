@@ -179,8 +179,8 @@ def test_station_prediction_options(tmp_path, data_dir) -> None:
     import argparse
 
     from ground.sonde import DEFAULT_SONDE
-    from tools.cmd_carp import add_prediction_arguments, live_predictor_from_args
     from tools.errors import UsageError
+    from tools.predict_args import add_prediction_arguments, live_predictor_from_args
 
     p = argparse.ArgumentParser()
     add_prediction_arguments(p)
@@ -226,19 +226,19 @@ def test_prior_options(tmp_path, data_dir, profile_csv) -> None:
     from ground.predict import FITTED, GUESSES
     from ground.sonde import DEFAULT_SONDE
     from physics.profiles import FORMATS
-    from tools import cmd_carp
+    from tools import cmd_carp, predict_args
     from tools.errors import UsageError
 
     # what --help says without importing the station is what the model holds
-    assert tuple(str(g) for g in GUESSES) == cmd_carp.BELOW_CHOICES
-    assert FITTED.prior_sigma_ms == cmd_carp.PRIOR_SIGMA_DEFAULT
+    assert tuple(str(g) for g in GUESSES) == predict_args.BELOW_CHOICES
+    assert FITTED.prior_sigma_ms == predict_args.PRIOR_SIGMA_DEFAULT
     assert ("auto", *FORMATS) == cmd_carp.PROFILE_FORMATS
     p = argparse.ArgumentParser()
-    cmd_carp.add_prediction_arguments(p)
+    predict_args.add_prediction_arguments(p)
 
     def live(*argv: str):
-        return cmd_carp.live_predictor_from_args(p.parse_args(list(argv)), DEFAULT_SONDE,
-                                                 100.0, 50.0)
+        return predict_args.live_predictor_from_args(p.parse_args(list(argv)), DEFAULT_SONDE,
+                                                     100.0, 50.0)
 
     iem = str(data_dir / "soundings/iem/raob_1999-05-04_00Z_56stations.json")
     lv = live("--prior", iem, "--prior-station", "KOUN", "--prior-sigma-ms", "1.5",
