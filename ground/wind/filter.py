@@ -103,7 +103,9 @@ class FilterConfig:
     ``wind_psd`` ((m/s)^2/s) white wind change (turbulence), ``accel_psd`` ((m/s^2)^2/s)
     horizontal model error of the sonde (pendulum swing, gusts), ``climb_accel_psd`` the same
     vertically, ``drag_model_error`` the fraction of the drag deceleration taken as model
-    error (white over ``drag_model_error_tau_s``), ``drag_scale_psd`` (1/s) the drag scale's
+    error (white over ``drag_model_error_tau_s``; of the part of the horizontal airspeed
+    beyond ``drag_model_error_above_ms``: 0 live, raised post-flight once the release
+    transient has measured the drag), ``drag_scale_psd`` (1/s) the drag scale's
     random walk from ``1 +- drag_scale_sigma``; ``adapt_drag`` applies it to the horizontal k.
     Priors: wind ``0 +- prior_wind_sigma_ms`` (or the ``prior_wind_ms`` given to the filter),
     wind rate ``0 +- prior_wind_rate_sigma``, vertical velocity ``0 +- initial_climb_sigma_ms``.
@@ -126,6 +128,7 @@ class FilterConfig:
     climb_accel_psd: float = 0.05
     drag_model_error: float = 0.3
     drag_model_error_tau_s: float = 1.0
+    drag_model_error_above_ms: float = 0.0
     huber_nis: float = 9.0
     adapt_drag: bool = True
     drag_scale_sigma: float = 0.3
@@ -687,7 +690,7 @@ class WindFilter:
         # model error: a floor plus a fraction of the drag deceleration itself (large only
         # in the release transient, where canopy inflation and receiver lag break eq. 1)
         dve, dvn = self._dve, self._dvn
-        a_drag = k * math.sqrt(dve * dve + dvn * dvn)
+        a_drag = k * max(math.sqrt(dve * dve + dvn * dvn) - cfg.drag_model_error_above_ms, 0.0)
         if self._meas_accel is not None and self._meas_accel < a_drag:
             # ... as far as the data show it: a state far off (a wrong wind after a
             # transient) must not buy itself the model error that keeps it there

@@ -7,7 +7,8 @@ data, in a replay):
 1. the smoother over the live run (:func:`ground.wind.smoother.smoothed_segments`), thinned
    to at most 2 Hz (:func:`ground.wind.adaptive.decimate`) for this and the EM's E-steps;
 2. the horizontal drag from the release transient (:func:`ground.wind.dragfit.fit_transient`),
-   which replaces the sonde file's when a transient was seen;
+   which replaces the sonde file's when a transient was seen (and then the drag law is
+   trusted in steady descent: :data:`MEASURED_DRAG_SLACK_MS`);
 3. the measurement and wind noise the data show, by EM over the smoother
    (:func:`ground.wind.adaptive.learn_noise`), with that drag;
 4. each estimate's 1-sigma per component from three independent parts::
@@ -36,6 +37,17 @@ from ground.wind.adaptive import AdaptiveConfig, NoiseFit, decimate, learn_noise
 from ground.wind.dragfit import DragEstimate, DragFitConfig, fit_transient
 from ground.wind.filter import FilterHistory, WindEstimate
 from ground.wind.smoother import SmoothedSegment, segment_estimates, smoothed_segments
+
+#: Once the release transient has measured the horizontal drag (step 2), the drag law is
+#: trusted in steady descent: its model error (``FilterConfig.drag_model_error``, sized for
+#: canopy inflation and a drag known to a factor of two) then covers only the part of the
+#: sonde's horizontal airspeed beyond this, m/s. The lag in steady descent is tau x shear x
+#: descent rate: 3.7 s x 0.042 1/s x 7 m/s = 1.1 m/s in the sharpest layer of the real
+#: soundings (CYRB, docs/winds.md). Measured: the 112 sounding flights' worst profile 0.124 ->
+#: 0.109 m/s (KDRA 0.116 -> 0.068), median unchanged. The real drops show no transient the
+#: law follows and keep the file's drag, so they are unchanged; applied to them too (live and
+#: post-flight) it made them worse: D-file median 0.15 -> 0.17 m/s, 1 Hz worst 0.47 -> 0.61.
+MEASURED_DRAG_SLACK_MS = 2.0
 
 
 @dataclass(frozen=True)
@@ -92,12 +104,15 @@ def post_flight(history: FilterHistory, *, drag_config: DragFitConfig | None = N
                          drag_scale_ln_sigma=_drag_scale_ln_sigma(first))
     hist = history
     if drag.observed:
-        hist = dataclasses.replace(history, sonde=dataclasses.replace(
-            history.sonde, cd_horizontal=history.sonde.cd_horizontal * drag.ratio))
+        hist = dataclasses.replace(
+            history, sonde=dataclasses.replace(
+                history.sonde, cd_horizontal=history.sonde.cd_horizontal * drag.ratio),
+            config=dataclasses.replace(history.config,
+                                       drag_model_error_above_ms=MEASURED_DRAG_SLACK_MS))
     noise = learn_noise(hist, ncfg, initial=first)
     se, sn = honest_sigmas(noise.segments, drag.ln_sigma)
     est = segment_estimates(noise.history, noise.segments, se, sn)
     return PostFlight(est, drag, noise, noise.history)
 
 
-__all__ = ["PostFlight", "honest_sigmas", "post_flight"]
+__all__ = ["MEASURED_DRAG_SLACK_MS", "PostFlight", "honest_sigmas", "post_flight"]

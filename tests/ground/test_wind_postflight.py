@@ -150,3 +150,45 @@ def test_sigma_is_honest_against_the_truth():
         n_all += n
         within_all += within * n
     assert within_all / n_all >= 0.85
+
+
+def test_a_measured_drag_is_trusted_in_steady_descent():
+    # post-flight, once the release transient measured the drag, the drag law's model error
+    # covers only the airspeed beyond MEASURED_DRAG_SLACK_MS; with the file's drag it stays
+    from ground.wind.postflight import MEASURED_DRAG_SLACK_MS
+
+    _, pf, flt = _case(("cd", 0.1))
+    assert pf.drag.observed and flt.history().config.drag_model_error_above_ms == 0.0
+    assert pf.history.config.drag_model_error_above_ms == MEASURED_DRAG_SLACK_MS == 2.0
+    _, late, _ = _case(("late", 0.45))
+    assert not late.drag.observed and late.history.config.drag_model_error_above_ms == 0.0
+
+
+@pytest.mark.parametrize(("station", "seed", "bound"), [("KDRA", 2, 0.085), ("CYRB", 1, 0.10)])
+def test_a_real_soundings_sharp_layers(station, seed, bound):
+    # the default sonde through a real sounding (IEM RAOB 1999-05-04 00Z, tests/data/
+    # SOURCES.md) by the emulator, its NMEA read by the station, the profile scored against
+    # the sounding itself (the truth: linear between its levels) as bench_real_winds does.
+    # KDRA: 300 m below the release the wind turns by 5 m/s within 30 m; CYRB: 0.042 1/s of
+    # shear at 1.5-1.8 km. Measured 0.068 and 0.090 m/s; with the drag law's model error
+    # applied in steady descent too (before MEASURED_DRAG_SLACK_MS) 0.116 and 0.097
+    from benchmarks.harness import emulate, sonde_of, sounding_bank, sounding_scenario
+    from ground.station import Station
+
+    prof = next(p for p in sounding_bank() if p.station == station)
+    scn = sounding_scenario(prof, rate_hz=1, seed=seed)
+    truth, chunks = emulate(scn)
+    st = Station(sonde_of(scn), ground_msl_m=scn.release.ground_msl_m)
+    for c in chunks:
+        st.feed(c)
+    st.finish()
+    (sid,) = st.sondes
+    assert st.sondes[sid].drag.observed
+    lo = scn.release.ground_msl_m + 100.0
+    hi = float(truth.release_pos_m[2]) - 200.0
+    rows = [r for r in st.profile(sid) if lo <= r.alt_msl_m <= hi]
+    ref = truth_profile(scn.wind.field, [math.floor(r.alt_msl_m / 50.0) for r in rows], 50.0,
+                        -1e9, 1e9)
+    n, rms, within, zmax, _ = score_rows(rows, ref, 0.0, 50.0)
+    assert n >= 50 and rms <= bound
+    assert within >= 0.85 and zmax <= 5.0
