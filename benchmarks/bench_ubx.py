@@ -95,7 +95,7 @@ def station_scores(sc, truth, chunks: list) -> dict:  # noqa: ANN001
     out = {"descent_rate_rms_ms": round(climb_rms(climbs, truth), 4),
            "live_within_1sigma": round(coverage(s.live, sc, lo, hi), 4)}
     for name, binned in (("smoothed", smoothed), ("live", live)):
-        rms, n = score(binned, sc, lo, hi)
+        rms, n, *_ = score(binned, sc, lo, hi)
         out[name] = {"rms_ms": round(rms, 4), "bins": n}
     out["station_s"] = round(station_s, 3)
     return out
@@ -150,7 +150,7 @@ def batch_scores(sc, truth, chunks: list) -> dict:  # noqa: ANN001
         binned = bin_rows(np.array([x.alt_msl_m for x in smoothed]),
                           np.array([x.wind_e_ms for x in smoothed]),
                           np.array([x.wind_n_ms for x in smoothed]))
-        rms, _ = score(binned, sc, lo, hi)
+        rms, *_ = score(binned, sc, lo, hi)
         key = "with_vel_d" if use else "without_vel_d"
         out[key] = {"smoothed_rms_ms": round(rms, 4),
                     "descent_rate_rms_ms": round(climb_rms(
