@@ -520,9 +520,9 @@ class LivePredictor:
     def _payload_own_errors(self, s: _Sonde, plan: PayloadPlan) -> _OwnErrors:
         """The payload's own errors - mass, drag, area, horizontal drag and release timing
         (``plan.sources``) - as a Monte Carlo of its drop from where the aircraft was
-        ``delay_s`` after the sonde, through the best profile (at the first payload prediction
-        and once the sonde has landed: 0.4 s each). The profile's own errors do not enter: the sonde
-        flew through the winds it measured."""
+        ``delay_s`` after the sonde, through the best profile (at the first payload
+        prediction and once the sonde has landed: 0.4 s each). The profile's own errors do
+        not enter: the sonde flew through the winds it measured."""
         assert s.release_pos is not None and self.ground_msl_m is not None
         z = float(s.release_pos[2])
         wind = self.best_profile(s.id, z).field()
