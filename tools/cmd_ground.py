@@ -34,9 +34,10 @@ asked to (with nothing asked, the summary goes to stdout).
 """
 
 
-def add_core_arguments(p: argparse.ArgumentParser) -> None:
+def add_core_arguments(p: argparse.ArgumentParser, *, from_folder: bool = False) -> None:
     """The options of the station's core: sonde, ground, bins, units, progress and the
-    predictions (shared with ``chutewind replay`` and ``chutewind hub``)."""
+    predictions (shared with ``chutewind replay`` and ``chutewind hub``; ``from_folder``:
+    the prediction options a flight folder recorded stand where these are not given)."""
     p.add_argument("--sonde", metavar="FILE",
                    help="sonde file (TOML [sonde] table, docs/design.md); default: the 1 m C-9 "
                         "scale sonde")
@@ -55,12 +56,13 @@ def add_core_arguments(p: argparse.ArgumentParser) -> None:
                    help="seconds between progress lines (default 5)")
     from tools.predict_args import add_prediction_arguments
 
-    add_prediction_arguments(p)
+    add_prediction_arguments(p, from_folder=from_folder)
 
 
-def add_station_arguments(p: argparse.ArgumentParser) -> None:
-    """The options that shape the products (shared with ``chutewind replay``)."""
-    add_core_arguments(p)
+def add_station_arguments(p: argparse.ArgumentParser, *, from_folder: bool = False) -> None:
+    """The options that shape the products (shared with ``chutewind replay``, which reads
+    a flight folder's own: ``from_folder``)."""
+    add_core_arguments(p, from_folder=from_folder)
     p.add_argument("--flight-dir", metavar="D", help="folder for all products")
     p.add_argument("--profile-csv", metavar="F", help="wind profile CSV")
     p.add_argument("--fixes-csv", metavar="F", help="accepted fixes CSV")

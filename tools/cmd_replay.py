@@ -19,7 +19,6 @@ from tools.cmd_ground import (
     stop_on_signals,
     write_prediction_maps,
 )
-from tools.predict_args import DEFAULTS as PREDICTION_DEFAULTS
 
 
 def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -33,9 +32,8 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    help="a raw log (raw.cwlog), or a flight folder: its raw log, with the "
                         "sonde, ground elevation, bins, units and prediction options it ran "
                         "with unless given")
-    add_station_arguments(p)
-    # a flight folder's own units and prediction options, else m and the defaults
-    p.set_defaults(units=None, **dict.fromkeys(PREDICTION_DEFAULTS))
+    add_station_arguments(p, from_folder=True)
+    p.set_defaults(units=None)     # a flight folder's own units, else m
     return p
 
 

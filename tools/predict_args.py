@@ -133,12 +133,11 @@ def live_predictor_from_args(args: argparse.Namespace, sonde: Any,
         raise UsageError(f"--prior-sigma-ms must be > 0, got {sigma}")
     if sigma is not None and prior is None:
         raise UsageError("--prior-sigma-ms needs --prior or --prior-from")
-    live = LivePredictor(sonde, ground_msl_m=ground_msl_m, prior=prior,
+    return LivePredictor(sonde, ground_msl_m=ground_msl_m, prior=prior,
                          config=PredictConfig(min_interval_s=args.predict_every_s,
                                               below=args.below, prior_sigma_ms=sigma),
-                         payload=plan, carp=carp, bin_m=bin_m)
-    live.options = recorded_options(args, prior)
-    return live
+                         payload=plan, carp=carp, bin_m=bin_m,
+                         options=recorded_options(args, prior))
 
 
 def prior_from_args(args: argparse.Namespace) -> Any:
@@ -230,30 +229,35 @@ def apply_recorded(args: argparse.Namespace, recorded: dict[str, Any] | None) ->
         if recorded.get("no_predict") is True:
             args.no_predict = not given
         else:
-            taken = set()
-            for group, keys in OPTION_GROUPS.items():
-                if given.intersection(keys):
-                    continue
-                bad = [k for k in keys if recorded.get(k) is not None
-                       and (isinstance(recorded[k], bool)
-                            or not isinstance(recorded[k], _KINDS[k]))]
-                if bad:
-                    notes.append(f"the flight's recorded {group} options are unusable "
-                                 f"({', '.join(f'{k}={recorded[k]!r}' for k in bad)}): "
-                                 "left out")
-                    continue
-                for k in keys:
-                    setattr(args, k, recorded.get(k))
-                taken.add(group)
-            if "prior" in taken and args.prior is not None and not Path(args.prior).is_file():
-                notes.append(f"the flight's prior {args.prior} is gone: replayed without it "
-                             "(give --prior to use another)")
-                for k in OPTION_GROUPS["prior"]:
-                    setattr(args, k, None)
+            _take_groups(args, recorded, given, notes)
     for k, v in DEFAULTS.items():
         if getattr(args, k, None) is None:
             setattr(args, k, v)
     return notes
+
+
+def _take_groups(args: argparse.Namespace, recorded: dict[str, Any], given: set[str],
+                 notes: list[str]) -> None:
+    """The recorded options of every group none of whose options is ``given``, whose values
+    have their JSON types and, for the prior, whose file is still there (that note last)."""
+    gone: list[str] = []
+    for group, keys in OPTION_GROUPS.items():
+        if given.intersection(keys):
+            continue
+        bad = [k for k in keys if recorded.get(k) is not None
+               and (isinstance(recorded[k], bool) or not isinstance(recorded[k], _KINDS[k]))]
+        if bad:
+            notes.append(f"the flight's recorded {group} options are unusable "
+                         f"({', '.join(f'{k}={recorded[k]!r}' for k in bad)}): left out")
+            continue
+        for k in keys:
+            setattr(args, k, recorded.get(k))
+        if group == "prior" and args.prior is not None and not Path(args.prior).is_file():
+            gone.append(f"the flight's prior {args.prior} is gone: replayed without it (give "
+                        "--prior to use another)")
+            for k in keys:
+                setattr(args, k, None)
+    notes += gone
 
 
 __all__ = ["BELOW_CHOICES", "DEFAULTS", "OPTION_GROUPS", "PRIOR_SIGMA_DEFAULT",

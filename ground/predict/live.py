@@ -177,7 +177,9 @@ class LivePredictor:
     (:mod:`ground.predict.below`); ``payload`` / ``carp`` the optional payload prediction
     and CARP; ``bin_m`` the profile bins the payload and CARP are flown through (and the
     measured profile the model of the winds below is conditioned on); ``structure`` the
-    model's fitted constants (default :data:`ground.predict.below.FITTED`).
+    model's fitted constants (default :data:`ground.predict.below.FITTED`); ``options`` the
+    command-line options that made it (``tools.predict_args``; the summary's
+    ``prediction.options``, which a replay of the folder reads back).
 
     Deterministic: everything depends on the updates fed and the settings (data time only),
     so a replay reproduces a live run. Prediction failures are counted and logged, never
@@ -187,7 +189,8 @@ class LivePredictor:
     def __init__(self, sonde: SondeParams, *, ground_msl_m: float | None = None,
                  prior: WindProfile | None = None, config: PredictConfig | None = None,
                  payload: PayloadPlan | None = None, carp: CarpPlan | None = None,
-                 bin_m: float = 50.0, structure: WindStructure | None = None) -> None:
+                 bin_m: float = 50.0, structure: WindStructure | None = None,
+                 options: dict[str, Any] | None = None) -> None:
         self.sonde = sonde
         self.structure = structure if structure is not None else FITTED
         if ground_msl_m is None and carp is not None:
@@ -211,9 +214,7 @@ class LivePredictor:
         self.carp_dispersion: Dispersion | None = None
         self.carp_profile: WindProfile | None = None
         self.carp_final = False
-        #: the options that made it, as a command line gives them (tools.predict_args;
-        #: the summary's ``prediction.options``, which a replay of the folder reads back)
-        self.options: dict[str, Any] | None = None
+        self.options = options
         self._observers: list[Callable[[PredictionUpdate], None]] = []
 
     # --- wiring --------------------------------------------------------------------------------
