@@ -14,9 +14,10 @@ State (ENU about the caller's reference; altitudes MSL):
   ``pos_gm_tau_s``). The wind is an integrated random walk whose driving noise comes from a
   vertical shear spectrum: with ``d2w/dz2`` white in altitude with density ``shear_psd``
   (1/(m s^2)), the wind seen by a sonde descending at ``vz`` has ``d2w/dt2`` white in time with
-  density ``shear_psd x |vz|^3``. The default 1e-6 matches the saturated gravity-wave
+  density ``shear_psd x |vz|^3``. The default 3e-6 is three times the saturated gravity-wave
   spectrum of horizontal wind, ``F(m) = N^2 / (6 m^3)`` (Smith, Fritts & VanZandt 1987, per
-  component), at a 150 m vertical wavelength with N = 0.012 1/s: ``q = F(m) m^4 = N^2 m / 6``.
+  component), at a 150 m vertical wavelength with N = 0.012 1/s: ``q = F(m) m^4 = N^2 m / 6``
+  = 1e-6.
 - vertical: ``[z, vz, ez, c]`` = altitude, vertical velocity, GPS altitude error (Gauss-Markov)
   and a drag scale ``c`` (random walk about 1). NMEA gives no vertical velocity: ``vz`` comes
   from the altitude track through the vertical drag equation ``dvz/dt = -g - c kz vz`` (an
