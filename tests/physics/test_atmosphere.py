@@ -130,3 +130,25 @@ def test_the_installed_cache_is_used_and_is_ambiances() -> None:
     assert TABLE_CACHE.is_file(), f"{TABLE_CACHE} missing: run bash tools/install.sh --test"
     assert standard_table().source == "cache"
     assert _same_values(standard_table(), AtmosphereTable())
+
+
+@pytest.mark.parametrize("z", [0.0, 5000.0, 10000.0, 11000.0, 20000.0])
+def test_one_altitude_lookups_are_the_standard_atmosphere(z: float) -> None:
+    # The table has a separate code path for a single Python float (the live filter, the
+    # station's terminal rate, the emulator's temperature) that must give the same numbers as
+    # the array path. Reference: US 1976 Table I (US1976 above) at the grid points and
+    # ambiance between them; a one-cell (1 m) index slip moves density by ~1e-4 relative.
+    table = standard_table()
+    row = dict(zip(("z", "t", "p", "rho", "mu", "a"),
+                   next(r for r in US1976 if r[0] == z), strict=True))
+    for alt in (z, int(z), np.float64(z)):
+        assert float(table.density_kgm3(alt)) == pytest.approx(row["rho"], rel=2e-4)
+        assert float(table.temperature_k(alt)) == pytest.approx(row["t"], rel=2e-5)
+        assert float(table.pressure_pa(alt)) == pytest.approx(row["p"], rel=2e-4)
+    for alt in (z + 0.25, z + 123.75):
+        exact = atmosphere(alt)
+        for got, want in ((table.density_kgm3(alt), exact.density_kgm3),
+                          (table.temperature_k(alt), exact.temperature_k),
+                          (table.pressure_pa(alt), exact.pressure_pa)):
+            assert float(got) == pytest.approx(float(want), rel=2e-6)
+        assert float(table.density_kgm3(alt)) == float(table.density_kgm3(np.array([alt]))[0])
