@@ -239,3 +239,51 @@ def test_a_million_frames_from_random_systems_keep_state_bounded() -> None:
     assert dec.counters["frames"] == total == 1_000_000
     assert len(dec.per_system) <= 256
     assert dec.counters["sources_evicted"] >= total - 64 - 2000  # nearly every frame is new
+
+
+def _recrc(frame: bytearray, extra_of_id: int) -> bytes:
+    """The frame with its X.25 CRC recomputed over bytes 1..end of payload plus the
+    crc_extra of message ``extra_of_id`` (MAVLink guide, "Packet serialization"),
+    by pymavlink's own x25crc."""
+    body_end = len(frame) - 2
+    crc = mavlink.x25crc(bytes(frame[1:body_end]))
+    crc.accumulate(bytes((mavlink.mavlink_map[extra_of_id].crc_extra,)))
+    frame[body_end:] = crc.crc.to_bytes(2, "little")
+    return bytes(frame)
+
+
+def test_an_unknown_incompat_flag_is_not_a_frame_as_for_pymavlink() -> None:
+    # MAVLink guide, "Packet Serialization": incompat_flags are "flags that must be understood
+    # for MAVLink compatibility (implementation discards packet if it does not understand
+    # flag)"; the only one defined is 0x01 (MAVLINK_IFLAG_SIGNED). pymavlink's robust parser refuses such a frame ("invalid incompat_flags")
+    # even with a valid CRC; so must the framer, for each undefined bit.
+    good = events_stream(1)[0]
+    assert _recrc(bytearray(good), mavlink.MAVLINK_MSG_ID_STATUSTEXT) == good  # CRC as sent
+    for bit in (0x02, 0x04, 0x80):
+        frame = bytearray(good)
+        frame[2] |= bit
+        raw = _recrc(frame, mavlink.MAVLINK_MSG_ID_STATUSTEXT)
+        mav = mavlink.MAVLink(None)
+        mav.robust_parsing = True
+        assert [m.get_type() for m in mav.parse_buffer(raw) or []] == ["BAD_DATA"]
+        dec = MavlinkDecoder()
+        out = dec.feed(raw + good) + dec.flush()
+        assert [o.text for o in out] == ["msg 0"], bit       # only the good frame
+        assert dec.counters["frames"] == 1, bit
+
+
+def test_the_third_message_id_byte_counts() -> None:
+    # MAVLink 2 message ids are 24 bits (msgid 3 bytes, little-endian). STATUSTEXT (253)
+    # with 0x01 in the top byte is message 65789, which the common dialect does not define:
+    # an unknown id even when its CRC is made with STATUSTEXT's crc_extra (pymavlink
+    # reports it as UNKNOWN_65789, i.e. reads all three bytes).
+    frame = bytearray(events_stream(1)[0])
+    assert frame[7:10] == bytes((253, 0, 0))
+    frame[9] = 0x01
+    raw = _recrc(frame, mavlink.MAVLINK_MSG_ID_STATUSTEXT)
+    mav = mavlink.MAVLink(None)
+    mav.robust_parsing = True
+    assert [m.get_type() for m in mav.parse_buffer(raw) or []] == [f"UNKNOWN_{253 + 65536}"]
+    dec = MavlinkDecoder()
+    assert dec.feed(raw) + dec.flush() == []
+    assert dec.counters["unknown_id"] == 1
