@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from pyubx2 import SET, UBXMessage, UBXReader
+from pyubx2 import GET, SET, UBXMessage, UBXReader
 
 from ground.products import warnings_for
 from ground.station import Station
@@ -385,3 +385,25 @@ def test_hnr_pvt_does_not_split_the_nav_epoch_it_interleaves(data_dir: Path) -> 
     hnr = [f for f in sp.feed(_strip_header(data_dir / "gpsd" / "ublox-neo-m8l-head.log"))
            if not isinstance(f, bytes)]
     assert all(len(ue.frame(f)) >= 1 for f in hnr if f.key == (0x28, 0x00))
+
+
+@pytest.mark.parametrize(("fix_ok", "diff", "carr", "quality"), [
+    (1, 0, 0, 1), (1, 1, 0, 2), (1, 1, 1, 5), (1, 1, 2, 4), (0, 1, 2, 0)])
+def test_nav_pvt_solution_kind_becomes_the_gga_quality(fix_ok: int, diff: int, carr: int,
+                                                       quality: int) -> None:
+    """NAV-PVT's flags (u-blox 8 protocol spec UBX-13003221, UBX-NAV-PVT: gnssFixOK, diffSoln,
+    carrSoln 0 none / 1 float / 2 fixed) as the GGA fix quality its receiver would print (the
+    same spec's NMEA GGA table and NMEA 0183 v4.10: 1 GPS, 2 DGPS, 4 RTK fixed, 5 RTK float;
+    0 = invalid, the fix outside the receiver's masks). The frame is pyubx2's."""
+    raw = UBXMessage(
+        "NAV", "NAV-PVT", GET, iTOW=235_818_000, year=2024, month=8, day=11, hour=17, min=30,
+        second=0, validDate=1, validTime=1, fullyResolved=1, fixType=3, gnssFixOk=fix_ok,
+        diffSoln=diff, carrSoln=carr, numSV=12, lon=11.5, lat=48.1, height=950_000,
+        hMSL=900_000, hAcc=1000, vAcc=2000, velN=1000, velE=2000, velD=-500, gSpeed=2236,
+        sAcc=100, pDOP=1.5).serialize()
+    dec, out = decode(raw)
+    assert len(out) == 1 and dec.counters.errors == 0
+    e = out[0]
+    assert e.fix_quality == quality
+    assert e.lat_deg == pytest.approx(48.1, abs=1e-7) and e.alt_msl_m == pytest.approx(900.0)
+    assert outside_masks(e) == (fix_ok == 0)
