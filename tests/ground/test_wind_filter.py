@@ -202,6 +202,9 @@ def test_sigma_is_not_overconfident():
     # below the release transient. Measured RMS(err/sigma): live 0.5-0.6, smoothed 0.33 (the
     # process noise is sized for a real, turbulent atmosphere: on the real dropsondes the
     # smoothed sigma ~0.15 m/s matches the differences to ASPEN, see test_wind_dropsonde)
+    # A calibrated sigma gives RMS 1 (a normalised Gaussian error). This flight measures live
+    # 0.55, smoothed 0.41; the bound 0.9 leaves 60 % above that, while a live sigma half its
+    # size (RMS 1.1) fails - the former bound 1.2 let it through.
     rel, ep = _epochs(10000, "sine", 1, 7)
     rel, t, pos, _ = _flight(10000, "sine")
     live, sm = estimate_winds(ep, DEFAULT_SONDE)
@@ -213,7 +216,7 @@ def test_sigma_is_not_overconfident():
         err = np.array([[e.wind_e_ms, e.wind_n_ms] for e in ests]) - w
         sig = np.array([[e.sigma_e_ms, e.sigma_n_ms] for e in ests])
         nrms = math.sqrt(float(np.mean((err[m] / sig[m]) ** 2)))
-        assert 0.15 < nrms < 1.2
+        assert 0.15 < nrms < 0.9
 
 
 def test_drag_scale_calibrates_a_mass_error():
@@ -275,3 +278,28 @@ def test_garbage_in_never_raises_nor_poisons(steps):
                                                   est.sigma_e_ms, est.alt_msl_m))
     for est in smooth(f.history()):
         assert math.isfinite(est.wind_e_ms) and math.isfinite(est.sigma_e_ms)
+
+
+def test_the_drag_rate_is_seed_eq1_in_the_standard_atmosphere():
+    # The horizontal drag rate the filter inverts (module docstring, seed eq. 1):
+    # k = c x 0.5 rho CDx Ax V / m, rho of the ICAO standard atmosphere (ambiance) at the
+    # estimate's altitude, V its 3-D airspeed. The truth is flown with the file's sonde, so
+    # the drag scale c calibrates to 1; near the ground, in steady descent, V is the
+    # terminal rate and 1/k is the response time 3.72 s that test_sonde_params derives by
+    # hand at 1.225 kg/m^3 (k = 0.269 1/s, the module docstring's "about 0.27 1/s"); the
+    # live airspeed follows the noisy descent rate (+-15 % at 1 Hz), hence the median.
+    from physics.atmosphere import atmosphere
+
+    rel, ep = _epochs(10000, "shear", 1, 4)
+    live, _ = estimate_winds(ep, DEFAULT_SONDE)
+    steady = [e for e in live if e.alt_msl_m < rel.alt_msl_m - 1000.0]
+    assert len(steady) > 100
+    s = DEFAULT_SONDE
+    for e in steady[::20]:
+        rho = float(atmosphere(e.alt_msl_m).density_kgm3)
+        want = e.drag_scale * 0.5 * rho * s.cd_horizontal * s.horizontal_area_m2 \
+            * e.airspeed_ms / s.mass_kg
+        assert e.drag_rate_hz == pytest.approx(want, rel=2e-3), e.alt_msl_m
+    assert np.median([e.drag_scale for e in steady]) == pytest.approx(1.0, abs=0.03)
+    low = [1.0 / e.drag_rate_hz for e in steady if e.alt_msl_m < 150.0]
+    assert len(low) > 10 and np.median(low) == pytest.approx(3.72, rel=0.04)
