@@ -192,3 +192,56 @@ def test_a_real_soundings_sharp_layers(station, seed, bound):
     n, rms, within, zmax, _ = score_rows(rows, ref, 0.0, 50.0)
     assert n >= 50 and rms <= bound
     assert within >= 0.85 and zmax <= 5.0
+
+
+def test_honest_sigma_adds_its_three_parts_in_quadrature():
+    # The module docstring's sigma per component, worked by hand for one smoothed step:
+    # P_ww = 0.1^2 (m/s)^2; wind rate (east, north) = (0.03, -0.012) m/s^2 at a descent
+    # rate of 6 m/s: dw/dz = (0.005, -0.002) 1/s, times the altitude sigma 4 m = (0.02,
+    # 0.008) m/s; lag w - v = (0.5, -0.2) m/s times (e^ln2 - 1) = 1 for a drag known to a
+    # factor of two: (0.5, 0.2) m/s. sigma_e = sqrt(0.01 + 0.0004 + 0.25) = 0.510294,
+    # sigma_n = sqrt(0.01 + 0.000064 + 0.04) = 0.223750.
+    from ground.wind.postflight import honest_sigmas
+    from ground.wind.smoother import SmoothedSegment
+
+    n = 2
+    xh = np.zeros((n, 5, 2))
+    xh[:, 1] = (10.0, -4.0)          # sonde velocity
+    xh[:, 2] = (10.5, -4.2)          # wind
+    xh[:, 3] = (0.03, -0.012)        # wind rate
+    ph = np.zeros((n, 5, 5))
+    ph[:, 2, 2] = 0.01
+    xv = np.zeros((n, 4))
+    xv[:, 1] = -6.0
+    pv = np.zeros((n, 4, 4))
+    pv[:, 0, 0] = 16.0
+    seg = SmoothedSegment(np.arange(n, dtype=float), np.array([True, False]),
+                          np.arange(n), xh, ph, np.zeros((n - 1, 5, 5)), xv, pv,
+                          np.zeros((n - 1, 4, 4)))
+    (se,), (sn,) = honest_sigmas([seg], math.log(2.0))
+    assert se.shape == sn.shape == (1,)                   # emitted steps only
+    assert se[0] == pytest.approx(0.510294, abs=1e-6)
+    assert sn[0] == pytest.approx(0.223750, abs=1e-6)
+    # a drag known exactly leaves the smoother's and the altitude's parts
+    (se0,), (sn0,) = honest_sigmas([seg], 0.0)
+    assert se0[0] == pytest.approx(math.sqrt(0.01 + 0.0004), abs=1e-9)
+    assert sn0[0] == pytest.approx(math.sqrt(0.01 + 0.000064), abs=1e-9)
+
+
+def test_sigma_is_not_grossly_inflated_either():
+    # the other side of test_sigma_is_honest_against_the_truth: a calibrated sigma gives a
+    # per-component RMS(|err| / sigma) / sqrt(2) of 1 (chi-square, 2 degrees of freedom).
+    # These flights measure 0.57 (the sigma is conservative, the smoother's process noise
+    # being sized for a real atmosphere); a sigma twice the size (0.28) is not an honest one,
+    # and every bin within 2 sigma would then say nothing.
+    keys = [("cd", 0.1), ("cd", 0.5), ("late", 0.45), ("noise", 0.3), ("seed", 2)]
+    z = []
+    for key in keys:
+        rows = [r for r in bin_profile(_case(key)[1].estimates, 50.0)
+                if 100.0 <= r.alt_msl_m <= REL_M - 200.0]
+        bins = [math.floor(r.alt_msl_m / 50.0) for r in rows]
+        truth = truth_profile(WIND, bins, 50.0, -1e9, 1e9)
+        z += [math.hypot(r.wind_e_ms - truth[b][0], r.wind_n_ms - truth[b][1]) / r.sigma_ms
+              for r, b in zip(rows, bins, strict=True)]
+    assert len(z) >= 50
+    assert 0.4 <= math.sqrt(float(np.mean(np.square(z))) / 2.0) <= 1.2
