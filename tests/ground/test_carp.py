@@ -274,3 +274,58 @@ def test_carp_json_has_the_design_keys(sol10) -> None:
     assert doc["warnings"] == []
     heavy = solve_carp(Payload.from_system("C-9", 200.0), TARGET, RUN_IN, WEST10)
     assert "outside the C-9's 90-135 kg" in carp_warnings(heavy)[0]
+
+
+def test_cep_and_mpi_are_about_the_aim_point() -> None:
+    # impacts of an isotropic 2-D normal (sigma 50 m) centred 300 m east, 200 m south: about
+    # that aim the CEPs are the Rayleigh quantiles sigma sqrt(2 ln 2) and sigma sqrt(2 ln 10)
+    # and the MPI offset is nil; about the origin they are those of a point 360.6 m away.
+    rng = np.random.default_rng(4)
+    e = 300.0 + 50.0 * rng.standard_normal(20000)
+    n = -200.0 + 50.0 * rng.standard_normal(20000)
+    st = dispersion_stats(e, n, (300.0, -200.0))
+    assert st["cep50_m"] == pytest.approx(50 * math.sqrt(2 * math.log(2)), rel=0.03)
+    assert st["cep90_m"] == pytest.approx(50 * math.sqrt(2 * math.log(10)), rel=0.03)
+    assert math.hypot(st["mpi_east_m"], st["mpi_north_m"]) < 2.0
+    far = dispersion_stats(e, n)
+    assert far["cep50_m"] == pytest.approx(math.hypot(300.0, 200.0), rel=0.03)
+    assert (far["mpi_east_m"], far["mpi_north_m"]) == pytest.approx((300.0, -200.0), abs=2.0)
+
+
+def test_drift_and_throw_in_a_shear_against_scipy() -> None:
+    # Fall.drift_m is the integral of the wind along the fall, throw_m the rest of the
+    # displacement. Reference: seed eq. 1 in 3-D with the drift integral as two extra states,
+    # integrated by scipy's DOP853 at rtol 1e-10 (as tests/physics/test_trajectory's
+    # reference_impact), not by the solver's recorded samples.
+    from scipy.integrate import solve_ivp
+
+    from physics.atmosphere import standard_table
+    from physics.units import G0_MS2
+
+    shear = LinearShear.between(100.0, (2.0, 5.0), 3148.0, (-15.0, 20.0))
+    rel = Release(alt_msl_m=3148.0, heading_deg=300.0, airspeed_kias=130.0)
+    fall = fly_payload(C9, rel, shear, 100.0)
+    atm = standard_table()
+    body = C9.body()
+    kz, kx, _ = body.drag_factors(1)
+    (p0,), (v0,) = rel.initial_state(shear, 1)
+
+    def rhs(t: float, y: np.ndarray) -> list[float]:
+        rho = float(atm.density_kgm3(y[2]))
+        we, wn = (float(c) for c in shear(np.array([y[2]]))[0])
+        rx, ry, rz = y[3] - we, y[4] - wn, y[5]
+        s = math.sqrt(rx * rx + ry * ry + rz * rz)
+        return [y[3], y[4], y[5], -rho * s * kx[0] * rx, -rho * s * kx[0] * ry,
+                -rho * s * kz[0] * rz - G0_MS2, we, wn]
+
+    def ground(t: float, y: np.ndarray) -> float:
+        return y[2] - 100.0
+
+    ground.terminal = True  # type: ignore[attr-defined]
+    ground.direction = -1  # type: ignore[attr-defined]
+    sol = solve_ivp(rhs, (0.0, 3600.0), np.r_[p0, v0, 0.0, 0.0], method="DOP853",
+                    rtol=1e-10, atol=1e-9, events=ground)
+    y = sol.y_events[0][0]
+    assert fall.duration_s == pytest.approx(sol.t_events[0][0], abs=0.01)
+    assert fall.drift_m == pytest.approx((y[6], y[7]), abs=0.3)
+    assert fall.throw_m == pytest.approx((y[0] - y[6], y[1] - y[7]), abs=0.3)
