@@ -252,3 +252,26 @@ def test_accepted_times_always_increase(ops) -> None:
     assert all(b > a for a, b in zip(times, times[1:], strict=False))
     c = tr.counters
     assert c["received"] == len(seq) == c["accepted"] + c["rejected"] + c["no_fix"]
+
+
+def test_landing_is_the_impact_when_the_sonde_was_slow_before_it() -> None:
+    # Calm air near the ground: the sonde drifts at 0.3 m/s (below landing_speed_ms) all the
+    # way down at 7 m/s from 300 m (released at t = 10 s, impact 300 / 7 = 42.86 s later at
+    # t = 52.86 s, 12.86 m east), then lies still. The module docstring's landing time is the
+    # first epoch after the last one more than landing_alt_margin_m (3 m) above the still
+    # altitude: t = 53 s (the epoch at 52 s is 6 m up) - not when the ground speed dropped
+    # (t = 10 s); its position is the mean of the fixes since, i.e. the impact point.
+    t_imp = 10.0 + 300.0 / 7.0
+    eps = [ep(float(i), ve=0.0, alt=300.0, climb=0.0) for i in range(10)]
+    for i in range(10, 53):
+        eps.append(ep(float(i), east=0.3 * (i - 10), ve=0.3, alt=300.0 - 7.0 * (i - 10),
+                      climb=-7.0))
+    eps += [ep(float(i), east=0.3 * (t_imp - 10.0), ve=0.0, alt=0.0, climb=0.0)
+            for i in range(53, 80)]
+    tr, rel, land = _release_landing(eps)
+    assert rel is not None and rel.t_s == pytest.approx(T0 + 9.0, abs=1.0)
+    assert land is not None and land.detected_by == "data"
+    assert land.t_s == T0 + 53.0
+    e, n = local_offset_m(LAT0, LON0, land.lat_deg, land.lon_deg)
+    assert (e, n) == pytest.approx((0.3 * (t_imp - 10.0), 0.0), abs=0.01)
+    assert land.alt_msl_m == 0.0
