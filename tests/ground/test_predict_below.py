@@ -206,3 +206,37 @@ def test_the_stored_fit_is_the_scripts_on_its_data() -> None:
         pytest.approx(sf, rel=1e-3)
     assert (FITTED.prior_bias_ms, FITTED.prior_sigma_ms, FITTED.prior_length_m) == \
         pytest.approx(fit.fit_prior(fit.prior_pairs()), rel=1e-3)
+
+
+def test_student_t_variance_factor_is_scipys() -> None:
+    # the variance of a unit-scale Student-t, nu / (nu - 2) (scipy.stats.t.var), 1 for a
+    # Gaussian; ErrorPart.total and WindStructure.sigma_mean_ms scale by it
+    from ground.predict.below import t_variance_factor
+
+    for nu in (2.5, 4.0, 12.0):
+        assert t_variance_factor(nu) == pytest.approx(float(stats.t.var(nu)), rel=1e-12)
+    assert t_variance_factor(math.inf) == 1.0
+
+
+def test_layer_weights_are_the_time_weighted_mean_by_quadrature() -> None:
+    # layer_weights @ f is the mean of f over [lo, hi] weighted by the time spent per metre,
+    # 1 / V with V ~ rho^-1/2 (seed eq. 2): int f sqrt(rho) dz / int sqrt(rho) dz. Reference:
+    # scipy.integrate.quad with ambiance's density (not the tabulated one); the trapezoid on a
+    # 50 m grid agrees to ~1e-4 relative for these smooth integrands (measured 0.02 m on the
+    # mean altitude 1515 m; one end weighted in full instead of half moves it by 13 m).
+    from scipy.integrate import quad
+
+    from physics.atmosphere import atmosphere
+
+    def w(z: float) -> float:
+        return math.sqrt(float(atmosphere(z).density_kgm3))
+
+    z = np.arange(0.0, 4001.0, 50.0)
+    lo, hi = 100.0, 3000.0
+    lw = layer_weights(z, lo, hi)
+    assert lw.sum() == pytest.approx(1.0) and np.all(lw[(z < lo) | (z > hi)] == 0.0)
+    norm = quad(w, lo, hi)[0]
+    for f in (lambda x: x, lambda x: x * x / 1000.0, lambda x: math.sin(x / 500.0)):
+        want = quad(lambda x, f=f: f(x) * w(x), lo, hi, limit=200)[0] / norm
+        got = float(lw @ np.array([f(x) for x in z]))
+        assert got == pytest.approx(want, abs=1e-3 * max(1.0, abs(want)))
