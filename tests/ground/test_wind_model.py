@@ -41,6 +41,11 @@ def test_drag_rates_and_terminal_descent():
     assert 1.0 / k == pytest.approx(DEFAULT_SONDE.response_time_s(rho))
     assert k / kz == pytest.approx(DEFAULT_SONDE.drag_area_ratio)
     assert drag_rate_hz(DEFAULT_SONDE, rho, vt, drag_scale=2.0) == pytest.approx(2 * k)
+    # eq. 2 with the drag scaled by c: V = sqrt(m g / (0.5 rho c CDz Az)), so c = 4 halves it
+    # (6.70 m/s -> 3.35 m/s at 1.225 kg/m^3, test_sonde_params' hand value)
+    assert vt == pytest.approx(6.70, abs=0.01)
+    assert terminal_descent_ms(DEFAULT_SONDE, rho, drag_scale=4.0) == pytest.approx(vt / 2)
+    assert vertical_drag_rate_hz(DEFAULT_SONDE, rho, vt, drag_scale=2.0) == pytest.approx(2 * kz)
 
 
 def _spd(rng, n):
