@@ -122,3 +122,65 @@ def test_specialised_kernels_equal_the_general_ones_bit_for_bit(seed):
         kalman.apply_update(p_ref, ph, s, x_ref, ys)
         p_got, x_got = kalman.updated(p, ph, s, cols, ys)
         assert p_got == p_ref and x_got == x_ref
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(2, 7))
+def test_rts_smoother_is_the_gaussian_conditional(seed, n):
+    # The Rauch-Tung-Striebel pass (ground.wind.smoother._rts) must give, for a linear
+    # Gaussian state-space model, the mean and covariance of each state given *all* the
+    # measurements. Reference: that conditional computed directly, by stacking the states'
+    # joint prior covariance with the measurements and conditioning once (Gaussian
+    # conditioning, e.g. Sarkka, "Bayesian Filtering and Smoothing", 2013, Thm A.1 and
+    # ch. 8) - no recursion shared with the code under test.
+    from ground.wind.smoother import _rts
+
+    rng = np.random.default_rng(seed)
+    d = 3
+    x0 = rng.normal(size=d)
+    p0 = np.diag(rng.uniform(0.5, 2.0, d))
+    fs = [np.eye(d) + 0.3 * rng.normal(size=(d, d)) for _ in range(n)]
+    qs = [np.diag(rng.uniform(0.05, 0.5, d)) for _ in range(n)]
+    h = rng.normal(size=d)
+    r = 0.2
+    ys = rng.normal(size=n)
+    # forward Kalman filter (textbook form) for the moments _rts takes
+    xf, pf, xp, pp = [], [], [], []
+    x, p = x0, p0
+    for i in range(n):
+        if i:
+            x, p = fs[i] @ x, fs[i] @ p @ fs[i].T + qs[i]
+        xp.append(x.copy())
+        pp.append(p.copy())
+        s = h @ p @ h + r
+        k = p @ h / s
+        x = x + k * (ys[i] - h @ x)
+        p = p - np.outer(k, h @ p)
+        xf.append(x.copy())
+        pf.append(p.copy())
+    xs, ps, _ = _rts(np.array(xf)[:, :, None], np.array(pf), np.array(xp)[:, :, None],
+                     np.array(pp), np.array(fs))
+    # batch: X = A w, w = (x_0 deviation, process noises), prior mean m
+    a = np.zeros((n * d, n * d))
+    cov_w = scipy.linalg.block_diag(p0, *qs[1:])
+    m = np.zeros(n * d)
+    mean = x0
+    for i in range(n):
+        if i:
+            mean = fs[i] @ mean
+        m[i * d:(i + 1) * d] = mean
+        for j in range(i + 1):
+            trans_ij = np.eye(d)
+            for k_ in range(j + 1, i + 1):
+                trans_ij = fs[k_] @ trans_ij
+            a[i * d:(i + 1) * d, j * d:(j + 1) * d] = trans_ij
+    cx = a @ cov_w @ a.T
+    hh = np.kron(np.eye(n), h[None, :])
+    sy = hh @ cx @ hh.T + r * np.eye(n)
+    gain = cx @ hh.T @ np.linalg.inv(sy)
+    mean_post = m + gain @ (ys - hh @ m)
+    cov_post = cx - gain @ hh @ cx
+    for i in range(n):
+        sl = slice(i * d, (i + 1) * d)
+        np.testing.assert_allclose(xs[i, :, 0], mean_post[sl], rtol=1e-7, atol=1e-8)
+        np.testing.assert_allclose(ps[i], cov_post[sl, sl], rtol=1e-7, atol=1e-8)
