@@ -461,3 +461,43 @@ def test_a_predictor_fed_the_sieved_updates_predicts_the_same() -> None:
     assert 0.4 < len(passed) / len(everything) < 0.6
     kinds = {u.kind for u in passed}
     assert kinds == {"fix", "release", "estimate", "landing", "smoothed"}
+
+
+def test_the_gps_altitude_error_spreads_the_landing_along_the_ground_wind() -> None:
+    # ground.predict.sonde: an altitude error dz ends the fall dz / |vz| earlier or later at
+    # the ground velocity (the wind there). 40 m (1 sigma) in a 10 m/s south wind, 300 m
+    # above the ground: the landing's north variance grows by (40 / vz x 10)^2 with vz the
+    # terminal rate at the ground, seed eq. 2: sqrt(2 m g / (rho CDz Az)) with ambiance's
+    # density at 100 m; the east spread is unchanged and the major axis turns north.
+    from physics.atmosphere import atmosphere
+
+    wind = ConstantWind(0.0, 10.0)
+    tr = _truth(wind, alt=GROUND + 400.0)
+    k = len(tr.t_s) // 2
+    p, v = tr.pos_m[k, 0], tr.vel_ms[k, 0]
+    lat, lon = CHART.to_geodetic(p[0], p[1])
+    out = []
+    for sigma_alt in (0.0, 40.0):
+        pred = SondePredictor(DEFAULT_SONDE, GROUND, CHART,
+                              config=PredictConfig(below="persistence", members=4000))
+        out.append(pred.predict(
+            t_s=float(tr.t_s[k]), lat_deg=float(lat), lon_deg=float(lon), alt_msl_m=float(p[2]),
+            vel_e_ms=float(v[0]), vel_n_ms=float(v[1]), climb_ms=float(v[2]), wind_e_ms=0.0,
+            wind_n_ms=10.0, wind_sigma_ms=0.01, sigma_alt_m=sigma_alt,
+            measured=_measured(wind, float(p[2]))))
+    base, alt = out
+
+    def variances(pr) -> tuple[float, float]:  # noqa: ANN001 - (east, north) of the ellipse
+        th = math.radians(pr.orientation_deg)
+        a2, b2 = pr.sigma_major_m ** 2, pr.sigma_minor_m ** 2
+        return (a2 * math.sin(th) ** 2 + b2 * math.cos(th) ** 2,
+                a2 * math.cos(th) ** 2 + b2 * math.sin(th) ** 2)
+
+    rho = float(atmosphere(GROUND).density_kgm3)
+    s = DEFAULT_SONDE
+    vz = math.sqrt(2 * s.mass_kg * G0_MS2 / (rho * s.cd_vertical * s.reference_area_m2))
+    (e0, n0), (e1, n1) = variances(base), variances(alt)
+    assert n1 - n0 == pytest.approx((40.0 / vz * 10.0) ** 2, rel=0.06)
+    assert e1 == pytest.approx(e0, rel=0.02)
+    assert min(alt.orientation_deg, 180.0 - alt.orientation_deg) < 2.0
+    assert (alt.east_m, alt.north_m) == (base.east_m, base.north_m)
