@@ -145,3 +145,21 @@ def test_non_finite_positions_are_refused() -> None:
 def test_unwritable_path_is_one_ground_error(tmp_path) -> None:
     with pytest.raises(GroundError, match="cannot write"):
         write_geojson(DropMap(), tmp_path / "missing" / "x.geojson")
+
+
+@pytest.mark.parametrize("bearing", [30.0, 135.0])
+def test_ellipse_major_axis_lies_along_its_compass_bearing(bearing: float) -> None:
+    # orientation_deg is the compass bearing of the major axis (clockwise from north, as
+    # ground.carp's Dispersion.as_json states): the ring's farthest points from the centre
+    # lie at that bearing and its reciprocal, the nearest ones 90 deg off. An axis-aligned
+    # ellipse (the test above, 90 deg) cannot tell a clockwise bearing from a mirrored one.
+    e = Ellipse(35.0, -79.0, 200.0, 50.0, bearing, probability=0.5)
+    c = LocalChart(35.0, -79.0)
+    ring = e.ring(360)
+    east, north = c.to_enu(np.array([p[1] for p in ring]), np.array([p[0] for p in ring]))
+    r = np.hypot(east, north)
+    far = np.degrees(np.arctan2(east[np.argmax(r)], north[np.argmax(r)])) % 180.0
+    near = np.degrees(np.arctan2(east[np.argmin(r)], north[np.argmin(r)])) % 180.0
+    assert far == pytest.approx(bearing % 180.0, abs=1.0)
+    assert near == pytest.approx((bearing + 90.0) % 180.0, abs=1.0)
+    assert float(r.max()) == pytest.approx(200.0 * ellipse_scale(0.5), rel=1e-3)
