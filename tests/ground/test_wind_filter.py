@@ -138,7 +138,7 @@ def test_gap_is_predicted_through_with_growing_sigma():
     before = next(e for e in reversed(live) if e.t_s - T0 < 200.0)
     in_gap = next(e for e in live if e.t_s == probe.time_utc_s)
     after = next(e for e in live if e.t_s - T0 >= 230.0)
-    assert in_gap.sigma_e_ms > 3.0 * before.sigma_e_ms   # measured 0.20 -> 2.4 m/s
+    assert in_gap.sigma_e_ms > 3.0 * before.sigma_e_ms   # measured 0.24 -> 3.98 m/s
     assert after.sigma_e_ms < 0.5 * in_gap.sigma_e_ms
     assert _score(smooth(flt.history()), "shear", rel) <= 0.15   # measured 0.08
 
@@ -303,3 +303,36 @@ def test_the_drag_rate_is_seed_eq1_in_the_standard_atmosphere():
     assert np.median([e.drag_scale for e in steady]) == pytest.approx(1.0, abs=0.03)
     low = [1.0 / e.drag_rate_hz for e in steady if e.alt_msl_m < 150.0]
     assert len(low) > 10 and np.median(low) == pytest.approx(3.72, rel=0.04)
+
+
+def test_the_wind_process_noise_is_the_shear_spectrum_seen_in_descent():
+    # Module docstring: the wind is an integrated random walk, [w, a = dw/dt] with d2w/dt2
+    # white of density q = shear_psd |vz|^3 (a shear spectrum in altitude seen by a sonde
+    # falling at vz), plus white wind change wind_psd. With no horizontal measurement for T
+    # seconds that block's covariance grows as the white-noise-acceleration model's (e.g.
+    # Bar-Shalom, Li & Kirubarajan 2001, sec. 6.2.2): P_ww + 2 P_wa T + P_aa T^2 + q T^3/3
+    # + wind_psd T, P_wa + P_aa T + q T^2/2, P_aa + q T. (The [w, a] rows of the transition
+    # do not involve the sonde's position or velocity, so this holds whatever the drag.)
+    rel, t, pos, vel = _flight(10000, "shear")
+    cfg = FilterConfig()
+    f = WindFilter(DEFAULT_SONDE, cfg)
+    rng = np.random.default_rng(5)
+    for i in range(0, 2000, 10):                        # 1 Hz truth + GPS-like noise
+        f.update(float(t[i]), pos[i, 0] + rng.normal(0, 0.5), pos[i, 1] + rng.normal(0, 0.5),
+                 pos[i, 2] + rng.normal(0, 0.5), vel[i, 0] + rng.normal(0, 0.1),
+                 vel[i, 1] + rng.normal(0, 0.1))
+    _, _, p0, _, _ = f.moments()
+    gap = 10.0
+    t1 = float(t[1990]) + gap
+    f.update(t1, alt_msl_m=float(np.interp(t1, t, pos[:, 2])))   # altitude only
+    _, _, p1, _, _ = f.moments()
+    assert f.counters["gaps"] == 1
+    # the filter predicts through the gap at the steady descent rate: the truth's, 7.2 m/s
+    # (its estimate before the gap, 6.9 m/s, still lags the data); q = 1.1e-3 m^2/s^5
+    inside = (t >= t[1990]) & (t <= t1)
+    q = cfg.shear_psd * float(np.mean(np.abs(vel[inside, 2]) ** 3))
+    ww, wa, aa = p0[2][2], p0[2][3], p0[3][3]
+    assert p1[3][3] == pytest.approx(aa + q * gap, rel=0.02)
+    assert p1[2][3] == pytest.approx(wa + aa * gap + q * gap**2 / 2, rel=0.02)
+    assert p1[2][2] == pytest.approx(ww + 2 * wa * gap + aa * gap**2 + q * gap**3 / 3
+                                     + cfg.wind_psd * gap, rel=0.02)
