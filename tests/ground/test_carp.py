@@ -329,3 +329,15 @@ def test_drift_and_throw_in_a_shear_against_scipy() -> None:
     assert fall.duration_s == pytest.approx(sol.t_events[0][0], abs=0.01)
     assert fall.drift_m == pytest.approx((y[6], y[7]), abs=0.3)
     assert fall.throw_m == pytest.approx((y[0] - y[6], y[1] - y[7]), abs=0.3)
+
+
+def test_a_custom_payloads_horizontal_area_is_the_seeds_sphere() -> None:
+    # seed, "TRAJECTORY SIMULATIONS": horizontal drag on the cross-section of a sphere of
+    # 0.7 x the canopy diameter; for a custom canopy of reference area A that diameter is the
+    # nominal D0 = sqrt(4 A / pi): A = 50 m^2 -> D0 = 7.979 m -> pi (0.35 D0)^2 = 24.50 m^2
+    # (= 0.49 A exactly), and kx = 0.5 x 0.30 x 24.50 / 112 = 0.03281 m^2/kg.
+    p = Payload.custom(112.0, 50.0)
+    assert p.horizontal_area_m2 == pytest.approx(24.50, abs=0.005)
+    assert p.horizontal_area_m2 == pytest.approx(0.49 * 50.0, rel=1e-12)
+    assert p.kx_m2kg == pytest.approx(0.5 * 0.30 * 24.50 / 112.0, rel=2e-4)
+    assert Payload.custom(112.0, 50.0, horizontal_area_m2=10.0).horizontal_area_m2 == 10.0
