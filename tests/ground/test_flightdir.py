@@ -46,7 +46,7 @@ def test_what_a_folder_does_not_say_stays_unknown(tmp_path: Path) -> None:
                         "sonde": {"mass_kg": -1.0}})
     inp = resolve_input(d)
     assert (inp.sonde, inp.ground_msl_m, inp.bin_m, inp.units) == (None,) * 4
-    assert DEFAULT_SONDE.mass_kg > 0
+    assert DEFAULT_SONDE.mass_kg == 1.76     # untouched (docs/design.md's default sonde)
 
 
 def test_a_file_is_itself_and_nothing_is_an_error(tmp_path: Path) -> None:

@@ -108,7 +108,16 @@ def test_a_fall_after_a_slow_let_down_loses_no_winds(halo_174332):
     assert n > 250 and rms <= 0.40                       # measured 0.11
     sj = build_summary(st)["sondes"][0]
     assert sj["release"]["detected_by"] == s.track.release.detected_by
-    assert sj["estimated"]["cd_horizontal"] > 0 and sj["estimated"]["cd_horizontal_sigma"] > 0
+    # the summary carries the station's post-flight drag (to its 4 decimals). A real drop
+    # shows no release transient the drag law follows (ground.wind.postflight), so it is the
+    # sonde file's: ASPEN's DragCoef 0.61 (the QC header, tests/ground/data/dropsonde), known
+    # to a factor of two (1-sigma ln 2 x 0.61 = 0.4228)
+    est = sj["estimated"]
+    assert est["cd_horizontal"] == pytest.approx(s.drag.cd_horizontal, abs=5e-5)
+    assert est["cd_horizontal_sigma"] == pytest.approx(s.drag.cd_horizontal_sigma, abs=5e-5)
+    assert est["drag_from"] == ("release_transient" if s.drag.observed else "sonde_file")
+    assert est["drag_from"] == "sonde_file" and est["cd_horizontal"] == 0.61
+    assert est["cd_horizontal_sigma"] == pytest.approx(math.log(2) * 0.61, abs=1e-4)
 
 
 def test_a_release_only_the_whole_track_shows_is_found_post_flight():
