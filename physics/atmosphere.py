@@ -100,7 +100,8 @@ class AtmosphereTable:
 
     Lookups are linear interpolation by direct indexing (no search), about 20x cheaper than
     ``np.interp`` and 10^3x cheaper than calling ambiance. Altitudes outside the table are
-    clamped to its ends (the integrators never go there: they stop at the ground).
+    clamped to its ends (the integrators never go there: they stop at the ground); a NaN
+    altitude gives NaN.
     """
 
     def __init__(self, alt_min_m: float = -1000.0, alt_max_m: float = 40000.0,
@@ -129,9 +130,11 @@ class AtmosphereTable:
             i_s = min(int(xs), self._last)
             return i_s, xs - i_s  # type: ignore[return-value]
         x = (np.asarray(alt_msl_m, dtype=float) - self.alt_min_m) / self.step_m
-        x = np.clip(x, 0.0, self._last + 1.0)
+        nan = np.isnan(x)
+        x = np.clip(np.where(nan, 0.0, x), 0.0, self._last + 1.0)
         i = np.minimum(x.astype(np.intp), self._last)
-        return i, x - i
+        # a NaN altitude looks up NaN (its weight NaN), as np.interp would
+        return i, np.where(nan, np.nan, x - i)
 
     def _lookup(self, table: NDArray[np.float64], alt_msl_m: ArrayLike) -> NDArray[np.float64]:
         i, f = self._index(alt_msl_m)

@@ -28,7 +28,6 @@ from __future__ import annotations
 import math
 
 from ground.sonde import SondeParams
-from physics.units import G0_MS2
 
 
 def drag_rate_hz(sonde: SondeParams, density_kgm3: float, airspeed_ms: float,
@@ -41,13 +40,6 @@ def vertical_drag_rate_hz(sonde: SondeParams, density_kgm3: float, airspeed_ms: 
                           drag_scale: float = 1.0) -> float:
     """Vertical drag rate kz = drag_scale x 0.5 rho CDz Az V / m (1/s), seed eq. 1."""
     return drag_scale * 0.5 * density_kgm3 * sonde.cdz_az_m2 * airspeed_ms / sonde.mass_kg
-
-
-def terminal_descent_ms(sonde: SondeParams, density_kgm3: float,
-                        drag_scale: float = 1.0) -> float:
-    """Steady descent rate (m/s, positive down) with no horizontal airspeed (seed eq. 2)."""
-    return math.sqrt(sonde.mass_kg * G0_MS2
-                     / (drag_scale * 0.5 * density_kgm3 * sonde.cdz_az_m2))
 
 
 def drag_transition(k_hz: float, dt_s: float) -> tuple[float, float, float, float, float, float]:

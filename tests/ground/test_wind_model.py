@@ -13,7 +13,6 @@ from ground.wind import kalman
 from ground.wind.model import (
     drag_rate_hz,
     drag_transition,
-    terminal_descent_ms,
     vertical_drag_rate_hz,
 )
 
@@ -33,18 +32,16 @@ def test_transition_is_the_matrix_exponential(k, dt):
 def test_drag_rates_and_terminal_descent():
     # seed eq. 1 and eq. 2 with the default sonde at sea level (rho 1.225, ICAO)
     rho = 1.225
-    vt = terminal_descent_ms(DEFAULT_SONDE, rho)
-    assert vt == pytest.approx(DEFAULT_SONDE.descent_rate_ms(rho))
+    vt = DEFAULT_SONDE.descent_rate_ms(rho)
     kz = vertical_drag_rate_hz(DEFAULT_SONDE, rho, vt)
     assert kz * vt == pytest.approx(9.80665)            # drag balances gravity: kz = g/V
     k = drag_rate_hz(DEFAULT_SONDE, rho, vt)
     assert 1.0 / k == pytest.approx(DEFAULT_SONDE.response_time_s(rho))
     assert k / kz == pytest.approx(DEFAULT_SONDE.drag_area_ratio)
     assert drag_rate_hz(DEFAULT_SONDE, rho, vt, drag_scale=2.0) == pytest.approx(2 * k)
-    # eq. 2 with the drag scaled by c: V = sqrt(m g / (0.5 rho c CDz Az)), so c = 4 halves it
-    # (6.70 m/s -> 3.35 m/s at 1.225 kg/m^3, test_sonde_params' hand value)
+    # eq. 2 by hand: sqrt(1.76 x 9.80665 / (0.5 x 1.225 x 0.80 x 0.7854)) = 6.70 m/s
+    # (test_sonde_params' hand value); kz = g / V at the terminal rate, scaled by c
     assert vt == pytest.approx(6.70, abs=0.01)
-    assert terminal_descent_ms(DEFAULT_SONDE, rho, drag_scale=4.0) == pytest.approx(vt / 2)
     assert vertical_drag_rate_hz(DEFAULT_SONDE, rho, vt, drag_scale=2.0) == pytest.approx(2 * kz)
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -152,3 +154,15 @@ def test_one_altitude_lookups_are_the_standard_atmosphere(z: float) -> None:
                           (table.pressure_pa(alt), exact.pressure_pa)):
             assert float(got) == pytest.approx(float(want), rel=2e-6)
         assert float(table.density_kgm3(alt)) == float(table.density_kgm3(np.array([alt]))[0])
+
+
+def test_a_nan_altitude_looks_up_nan_and_spoils_no_other() -> None:
+    # np.interp's rule: NaN in, NaN out, the other altitudes untouched (it once raised
+    # IndexError: NaN cast to an index)
+    table = standard_table()
+    assert math.isnan(float(table.density_kgm3(math.nan)))
+    got = table.density_kgm3(np.array([0.0, math.nan, 11000.0]))
+    assert math.isnan(got[1])
+    assert got[0] == pytest.approx(1.225, rel=2e-4)                  # US 1976 Table I
+    assert got[2] == pytest.approx(0.36480, rel=2e-4)                 # geometric 11 km
+    assert math.isnan(float(table.temperature_k(np.float64(math.nan))))
