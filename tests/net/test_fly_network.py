@@ -8,8 +8,10 @@ import json
 import os
 import subprocess
 import sys
+from datetime import datetime
 from pathlib import Path
 
+from physics.geodesy import distance_m
 from tools.fly_network import profile_bins
 
 REPO = Path(__file__).resolve().parents[2]
@@ -34,6 +36,12 @@ def test_two_stations_one_hub_no_gap_where_one_station_had_one(tmp_path) -> None
     assert merged["track"]["gaps"] == 0 and hub["merge"]["gaps"] == 0
     assert merged["fixes"] >= max(s1["fixes"], s2["fixes"])
     assert merged["landed"] is not None and merged["wind"]["smoothed"]
+    # the merged landing is the one sonde's: the same point and moment as station 1's, which
+    # heard the whole descent (both are its last fixes before it lay still)
+    a, b = merged["landed"], s1["landed"]
+    assert distance_m(a["lat_deg"], a["lon_deg"], b["lat_deg"], b["lon_deg"]) <= 5.0, (a, b)
+    when = [datetime.fromisoformat(x["time_utc"].replace("Z", "+00:00")) for x in (a, b)]
+    assert abs((when[0] - when[1]).total_seconds()) <= 2.0, (a, b)
     assert set(hub["merge"]["stations"]) == {"station-1", "station-2"}
     # every product went on the wire: each station's messages and the hub's merged ones,
     # predictions included (retained PREFIX/STATION/SONDE/prediction, PREFIX/hub/SONDE/...)
