@@ -89,7 +89,7 @@ def _uwyo_text(text: str, source: str) -> WindProfile:
     hdr = next((i for i, s in enumerate(lines) if "HGHT" in s and "PRES" in s), None)
     if hdr is None:
         raise ProfileError(f"{source}: no 'PRES HGHT ...' header of a UWyo text sounding",
-                          data=source)
+                          source)
     if not name:
         name = next((s.strip() for s in lines[:hdr] if s.strip() and "---" not in s), "")
     names = lines[hdr].split()
@@ -153,7 +153,7 @@ def _sharppy(text: str, source: str) -> WindProfile:
     hdr = next((s.replace(",", " ").split() for s in lines[:start] if "HGHT" in s), None)
     if hdr is None or not {"HGHT", "WDIR", "WSPD"} <= set(hdr):
         raise ProfileError(f"{source}: the header before %RAW% must name HGHT, WDIR, WSPD",
-                          data=source)
+                          source)
     ih, idr, isp = hdr.index("HGHT"), hdr.index("WDIR"), hdr.index("WSPD")
     alt: list[float] = []
     spd: list[float] = []
@@ -168,10 +168,10 @@ def _sharppy(text: str, source: str) -> WindProfile:
             vals = [float(v) for v in s.split(",")]
         except ValueError:
             raise ProfileError(f"{source}:{i + 1}: not a row of numbers: {s[:40]!r}",
-                              data=i + 1) from None
+                              i + 1) from None
         if len(vals) < len(hdr):
             raise ProfileError(f"{source}:{i + 1}: {len(vals)} values, {len(hdr)} expected",
-                              data=i + 1)
+                              i + 1)
         h, d, k = vals[ih], vals[idr], vals[isp]
         if h <= -9999 or d <= -9999 or k <= -9999:
             continue
@@ -225,7 +225,7 @@ def _igra2(text: str, source: str, index: int) -> WindProfile:
         ln = h + 2 + k
         if s.startswith("#"):
             raise ProfileError(f"{source}:{ln}: header says {numlev} levels, found {k}",
-                              data=ln)
+                              ln)
         if derived:
             f = [_igra_int(s[8 * j:8 * j + 7]) for j in range(19)]
             gph = f[1] if f[1] is not None else f[2]
@@ -243,7 +243,7 @@ def _igra2(text: str, source: str, index: int) -> WindProfile:
                 continue
             if not (0 <= wdir <= 360 and wspd >= 0):
                 raise ProfileError(f"{source}:{ln}: implausible wind {wdir} deg {wspd / 10} m/s",
-                                  data=ln)
+                                  ln)
             e, n = wind_components(wspd / 10.0, float(wdir))
             alt.append(float(gph))
             east.append(float(e))

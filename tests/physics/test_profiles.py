@@ -289,3 +289,24 @@ def test_iem_json_choice_errors(data_dir: Path, tmp_path: Path) -> None:
         read_profile(data_dir / IEM, index=56)
     with pytest.raises(ProfileError, match="a station can be chosen only"):
         read_profile(data_dir / "soundings/metpy/20110522_OUN_12Z.txt", station="OUN")
+
+
+@pytest.mark.parametrize("fmt, text, message", [
+    ("uwyo-text", '{"profiles": []}\n', "no 'PRES HGHT ...' header"),
+    ("sharppy", "%TITLE%\n OAX\n%RAW%\n1,2,3\n%END%\n", "must name HGHT, WDIR, WSPD"),
+    ("sharppy", "LEVEL, HGHT, TEMP, DWPT, WDIR, WSPD\n%RAW%\n1000, 100, x\n%END%\n",
+     "not a row of numbers"),
+    ("sharppy", "LEVEL, HGHT, TEMP, DWPT, WDIR, WSPD\n%RAW%\n1000, 100, 20\n%END%\n",
+     "3 values, 6 expected"),
+    ("igra2", "#USM00070026 2010 06 01 00 2300    3 ncdc-gts ncdc-gts  712867 -1567883\n"
+              "#USM00070026 2010 06 01 12 2300    3 ncdc-gts ncdc-gts  712867 -1567883\n",
+     "header says 3 levels, found 0"),
+])
+def test_malformed_soundings_are_profile_errors(tmp_path: Path, fmt: str, text: str,
+                                                message: str) -> None:
+    # these raised TypeError (a keyword the error family does not take): an internal error
+    f = tmp_path / "s.txt"
+    f.write_text(text)
+    with pytest.raises(ProfileError, match=message):
+        read_profile(f, fmt)
+
