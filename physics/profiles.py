@@ -368,6 +368,12 @@ def parse_profile(text: str, source: str, fmt: str = "auto", *, index: int = 0,
     if station is not None and fmt != "iem-json":
         raise ProfileError(f"{source}: a station can be chosen only in a file of several "
                            f"stations' soundings (iem-json), not in {fmt}", station)
+    if index and fmt not in MULTI_FORMATS:
+        raise ProfileError(f"{source}: a sounding can be chosen by index only in a file of "
+                           f"several ({', '.join(MULTI_FORMATS)}), not in {fmt}", index)
+    if index and station is not None:
+        raise ProfileError(f"{source}: choose a sounding by station or by index, not both",
+                           index)
     if fmt == "profile":
         return parse_profile_csv(text, source, strict_order=strict_order)
     return soundings.parse_sounding(text, source, fmt, index=index, station=station)

@@ -310,3 +310,11 @@ def test_malformed_soundings_are_profile_errors(tmp_path: Path, fmt: str, text: 
     with pytest.raises(ProfileError, match=message):
         read_profile(f, fmt)
 
+
+def test_a_sounding_index_needs_a_file_of_several(data_dir: Path) -> None:
+    # the index was ignored: a single-sounding file read as if the choice had been made
+    with pytest.raises(ProfileError, match="a sounding can be chosen by index only"):
+        read_profile(data_dir / "soundings/sharppy/14072800.BNA", index=2)
+    with pytest.raises(ProfileError, match="by station or by index, not both"):
+        read_profile(data_dir / IEM, station="KOUN", index=3)
+    assert read_profile(data_dir / IEM, station="KOUN", index=0).station == "KOUN"
