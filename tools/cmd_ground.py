@@ -336,6 +336,7 @@ def run(args: argparse.Namespace) -> int:
     from protocol.links import parse_link
     from protocol.links.spec import FileSpec
     from tools.cmd_review import viewer_settings
+    from tools.errors import check_outputs
     from tools.netopts import publish_settings
     from tools.predict_args import live_predictor_from_args
 
@@ -348,6 +349,10 @@ def run(args: argparse.Namespace) -> int:
     clock, flight_dir = _clock_and_folder(args, is_file)
     paths = ProductPaths.resolve(flight_dir, rawlog=args.rawlog, fixes_csv=args.fixes_csv,
                                  profile_csv=args.profile_csv, summary_json=args.summary_json)
+    check_outputs(product_outputs(args, paths, _recording_path(args, paths, is_file,
+                                                               quiet=True)),
+                  station_inputs(args, source_spec.path if is_file else None))
+    _check_fresh_rawlog(paths, is_file)
     # a prior read from a file is checked before any output, the source opened before the
     # folder is made
     live = live_predictor_from_args(args, kwargs["sonde"], kwargs["ground_msl_m"],
@@ -380,6 +385,48 @@ class _Setup:
     is_file: bool
     clock: Any
     paths: Any
+
+
+def station_inputs(args: argparse.Namespace, source: Any) -> dict[str, Any]:
+    """The files a station run reads, by option (for :func:`tools.errors.check_outputs`):
+    the recording ``source`` (None: a live link), the sonde, the prior, the keys."""
+    from tools.predict_args import earlier_profile
+
+    prior_from = args.prior_from and earlier_profile(args.prior_from)
+    return {"the source": source, "--sonde": args.sonde, "--prior": args.prior,
+            "--prior-from's profile": prior_from or None,
+            "--signing-key": getattr(args, "signing_key", None),
+            "--mqtt-password-file": getattr(args, "mqtt_password_file", None),
+            "--mqtt-ca": getattr(args, "mqtt_ca", None)}
+
+
+def product_outputs(args: argparse.Namespace, paths: Any, rrd: Any = None
+                    ) -> dict[str, Any]:
+    """The files a station run writes, by the option that names each (for
+    :func:`tools.errors.check_outputs`)."""
+    def name(option: str, given: Any, default: str) -> str:
+        return option if given is not None else f"the flight folder's {default}"
+
+    from ground.folders import FIXES_NAME, PROFILE_NAME, RAWLOG_NAME, RUN_NAME, SUMMARY_NAME
+
+    return {name("--rawlog", getattr(args, "rawlog", None), RAWLOG_NAME): paths.rawlog,
+            name("--fixes-csv", args.fixes_csv, FIXES_NAME): paths.fixes_csv,
+            name("--profile-csv", args.profile_csv, PROFILE_NAME): paths.profile_csv,
+            name("--summary-json", args.summary_json, SUMMARY_NAME): paths.summary_json,
+            f"the flight folder's {RUN_NAME}": paths.run_json,
+            name("--rrd", getattr(args, "rrd", None), "flight.rrd"): rrd}
+
+
+def _check_fresh_rawlog(paths: Any, is_file: bool) -> None:
+    """A recording read into a flight folder that holds an earlier run's raw log would add
+    this one to it (a restarted live station carries on in its raw log; a file is read
+    again from its start): refused."""
+    from tools.errors import UsageError
+
+    raw = paths.rawlog
+    if is_file and raw is not None and raw.is_file() and raw.stat().st_size > 0:
+        raise UsageError(f"{raw} holds an earlier run: read a recording into a new flight "
+                         "folder (or give --rawlog another path)")
 
 
 def _check_link_options(args: argparse.Namespace) -> None:
@@ -490,18 +537,19 @@ def _start_station(setup: _Setup, link: Any, kind: str) -> tuple[Any, Any, Any, 
     return session, rec, pool, net
 
 
-def _recording_path(args: argparse.Namespace, paths: Any, is_file: bool) -> Any:
+def _recording_path(args: argparse.Namespace, paths: Any, is_file: bool,
+                    quiet: bool = False) -> Any:
     """The Rerun recording's path (``--rrd``, else the flight folder's ``flight.rrd``, else
     none). A live station restarted into its flight folder (after a crash) appends to the
     raw log and overwrites nothing the raw log cannot give back: its recording then gets an
-    unused name."""
+    unused name (said unless ``quiet``)."""
     rrd = args.rrd or (paths.flight_dir / "flight.rrd" if paths.flight_dir is not None
                        else None)
     if not is_file and paths.rawlog is not None and paths.rawlog.is_file() \
             and paths.rawlog.stat().st_size > 0:
         if rrd is not None and args.rrd is None:
             rrd = _unused_name(rrd)
-        if not args.quiet:
+        if not (args.quiet or quiet):
             print(f"{PROG}: {paths.rawlog} holds an earlier run: appending to it; this run's "
                   f"products cover this run, `chutewind replay {paths.rawlog}` the whole "
                   "flight", file=sys.stderr, flush=True)

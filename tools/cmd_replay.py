@@ -10,11 +10,14 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from tools.cmd_ground import (
     add_station_arguments,
+    product_outputs,
     progress_printer,
     report_end,
+    station_inputs,
     station_settings,
     stop_on_signals,
     write_prediction_maps,
@@ -40,11 +43,13 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     from ground.errors import GroundError
     from ground.flightdir import resolve_input
+    from ground.folders import RUN_NAME
     from ground.session import ProductPaths, Session
     from ground.station import Station
     from protocol.clock import VirtualClock
     from protocol.links import FileSourceLink
     from protocol.rawlog import is_rawlog
+    from tools.errors import check_outputs
     from tools.predict_args import apply_recorded, live_predictor_from_args, summary_hook
 
     prog = "chutewind replay"
@@ -70,6 +75,12 @@ def run(args: argparse.Namespace) -> int:
     paths = ProductPaths.resolve(args.flight_dir, fixes_csv=args.fixes_csv,
                                  profile_csv=args.profile_csv, summary_json=args.summary_json,
                                  with_rawlog=False)
+    # the recorded run's run.json holds what a replay cannot reproduce (docs/ground.md)
+    recorded_run = Path(args.rawlog).parent / RUN_NAME
+    check_outputs(product_outputs(args, paths),
+                  {**station_inputs(args, None), "RAWLOG": args.rawlog,
+                   f"the recorded run's {RUN_NAME}": recorded_run if recorded_run.is_file()
+                   else None})
     # the prediction options (a prior read from a file) are checked before any output
     live = live_predictor_from_args(args, kwargs["sonde"], kwargs["ground_msl_m"],
                                     kwargs["bin_m"])

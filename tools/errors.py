@@ -6,6 +6,9 @@ them (and missing or unreadable files) into one line on stderr and exit code 2.
 
 from __future__ import annotations
 
+import os
+from collections.abc import Mapping
+
 
 class UsageError(ValueError):
     """A command-line mistake the user can fix (bad flag combination, unknown name...)."""
@@ -32,3 +35,25 @@ def user_error_types() -> tuple[type[BaseException], ...]:
         NotADirectoryError,
         PermissionError,
     )
+
+
+#: What :func:`check_outputs` takes: a path, or None where the option was not given.
+PathMap = Mapping[str, str | os.PathLike[str] | None]
+
+
+def check_outputs(outputs: PathMap, inputs: PathMap | None = None) -> None:
+    """UsageError when an output would overwrite a file the command reads or another of its
+    outputs: ``outputs`` and ``inputs`` map what names a file (an option, ``FILE``) to its
+    path, None (or ``-``, standard output) where there is none. Checked before any output is
+    made, so that a mistyped path costs nothing."""
+    seen: dict[str, str] = {}
+    for name, path in (inputs or {}).items():
+        if path is not None and str(path) != "-":
+            seen.setdefault(os.path.realpath(os.fspath(path)), name)
+    for name, path in outputs.items():
+        if path is None or str(path) == "-":
+            continue
+        key = os.path.realpath(os.fspath(path))
+        if key in seen:
+            raise UsageError(f"{name} {path} would overwrite {seen[key]}: give another path")
+        seen[key] = name

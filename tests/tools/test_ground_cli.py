@@ -126,6 +126,46 @@ def test_bad_sonde_file_and_not_a_rawlog(tmp_path: Path, data_dir: Path, capsys)
     assert "not a chutewind raw log" in capsys.readouterr().err
 
 
+def test_an_output_never_overwrites_an_input_or_another_output(tmp_path: Path, data_dir: Path,
+                                                                capsys) -> None:
+    # --summary-json SOURCE overwrote the recording read; --rrd SOURCE truncated it before it
+    # was read; --profile-csv PRIOR the prior; two products on one path lost the first
+    src = tmp_path / "drop.log"
+    src.write_bytes((data_dir / "gpsd" / "ublox-lea-4h.log").read_bytes())
+    prior = tmp_path / "prior.BNA"
+    prior.write_bytes((data_dir / "soundings" / "sharppy" / "14072800.BNA").read_bytes())
+    before = src.read_bytes(), prior.read_bytes()
+    for extra, message in [(["--summary-json", str(src)], "would overwrite the source"),
+                           (["--flight-dir", str(tmp_path / "f"), "--rrd", str(src)],
+                            "--rrd"),
+                           (["--ground-msl", "0", "--prior", str(prior), "--profile-csv",
+                             str(prior)], "would overwrite --prior"),
+                           (["--fixes-csv", str(tmp_path / "x"), "--summary-json",
+                             str(tmp_path / "x")], "would overwrite --fixes-csv")]:
+        assert cli("ground", "--source", str(src), "--quiet", *extra) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and message in err[0], err
+    assert (src.read_bytes(), prior.read_bytes()) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["drop.log", "prior.BNA"]
+
+
+def test_a_folder_holding_a_flight_is_not_written_over(tmp_path: Path, data_dir: Path,
+                                                       capsys) -> None:
+    # a recording read into a folder with an earlier raw log was appended to it (two flights
+    # in one raw log, the earlier recording overwritten); a replay into the folder it reads
+    # replaced the live run's run.json, which no replay can give back
+    src = str(data_dir / "gpsd" / "ublox-lea-4h.log")
+    fd = tmp_path / "fd"
+    assert cli("ground", "--source", src, "--flight-dir", str(fd), "--quiet") == 0
+    kept = {p.name: p.read_bytes() for p in fd.iterdir()}
+    assert cli("ground", "--source", src, "--flight-dir", str(fd), "--quiet") == 2
+    assert "holds an earlier run" in capsys.readouterr().err
+    assert cli("replay", str(fd), "--flight-dir", str(fd), "--quiet") == 2
+    assert "would overwrite the recorded run's run.json" in capsys.readouterr().err
+    assert {p.name: p.read_bytes() for p in fd.iterdir()} == kept
+    assert cli("replay", str(fd), "--flight-dir", str(tmp_path / "again"), "--quiet") == 0
+
+
 # --- real peers ----------------------------------------------------------------------------
 def _spawn(*argv: str) -> subprocess.Popen:
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
