@@ -163,6 +163,24 @@ def _check_args(args: argparse.Namespace) -> float | str:
     return speed
 
 
+def _check_outputs(args: argparse.Namespace, link_spec: object, scenario: Path) -> None:
+    """``--truth`` and ``--summary-json`` can be written, and no output (they and a file
+    ``--link``) overwrites another or an input: checked before the link is opened."""
+    from protocol.links import parse_link
+    from protocol.links.spec import FileSpec
+    from tools.errors import check_outputs, check_writable
+
+    def file_of(spec: object) -> Path | None:
+        return spec.path if isinstance(spec, FileSpec) else None
+
+    check_writable("--truth", args.truth)
+    check_writable("--summary-json", args.summary_json)
+    gps = file_of(parse_link(args.gps)) if args.gps is not None else None
+    check_outputs({"--link": file_of(link_spec), "--truth": args.truth,
+                   "--summary-json": args.summary_json},
+                  {"--scenario": scenario, "--gps": gps, "--signing-key": args.signing_key})
+
+
 def _signing_key(args: argparse.Namespace, proto: str) -> bytes | None:
     """The MAVLink signing key of ``--signing-key`` / ``--signing-key-env``, if one is given."""
     if args.signing_key is None and args.signing_key_env is None:
@@ -259,7 +277,7 @@ def run(args: argparse.Namespace) -> int:
         return _list()
     speed = _check_args(args)
 
-    from firmware_sim.scenario import load_scenario
+    from firmware_sim.scenario import load_scenario, resolve_scenario
     from firmware_sim.sonde import run_sonde
     from protocol.clock import make_clock
     from protocol.links import PtyLink, open_link, parse_link
@@ -271,7 +289,8 @@ def run(args: argparse.Namespace) -> int:
     key = _signing_key(args, proto)
     quiet = args.quiet
     link_spec = args.link or DEFAULT_LINKS[proto]
-    parse_link(link_spec)  # a malformed downlink string fails here, before anything opens
+    spec = parse_link(link_spec)  # a malformed downlink string fails here, before anything opens
+    _check_outputs(args, spec, resolve_scenario(args.scenario))
 
     def say(text: str) -> None:
         if not quiet:

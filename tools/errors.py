@@ -57,3 +57,15 @@ def check_outputs(outputs: PathMap, inputs: PathMap | None = None) -> None:
         if key in seen:
             raise UsageError(f"{name} {path} would overwrite {seen[key]}: give another path")
         seen[key] = name
+
+
+def check_writable(name: str, path: str | os.PathLike[str] | None) -> None:
+    """UsageError unless ``path`` (an option's output file; None: not given) can be created
+    where it is: a file, not a folder, in a folder that exists."""
+    if path is None or str(path) == "-":
+        return
+    parent = os.path.dirname(os.path.abspath(os.fspath(path)))
+    if os.path.isdir(path):
+        raise UsageError(f"{name} {path} is a folder, not a file")
+    if not os.path.isdir(parent):
+        raise UsageError(f"{name} {path}: no such folder {parent}")

@@ -42,6 +42,33 @@ def test_a_mistake_leaves_the_existing_sink_byte_for_byte(tmp_path: Path, capsys
     assert "Traceback" not in err and digest(old) == before
 
 
+@pytest.mark.parametrize("out, message", [
+    ("folder", "--truth {folder} is a folder, not a file"),
+    ("nofolder/t.json", "no such folder"),
+    ("old.nmea", "--truth {old} would overwrite --link"),
+    ("scenario.toml", "would overwrite --scenario"),
+])
+def test_an_unwritable_or_clashing_truth_is_said_before_the_flight(tmp_path: Path, capsys,
+                                                                   out: str,
+                                                                   message: str) -> None:
+    # --truth/--summary-json were written after the flight (or over the downlink file or
+    # the scenario itself): the link file was made, then the run failed
+    old = tmp_path / "old.nmea"
+    old.write_bytes(os.urandom(1000))
+    (tmp_path / "folder").mkdir()
+    scenario = tmp_path / "scenario.toml"
+    scenario.write_bytes((REPO / "firmware_sim" / "scenarios" / "c9_10k.toml").read_bytes())
+    kept = {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()}
+    target = tmp_path / out
+    for option in ("--truth", "--summary-json"):
+        assert main(["sonde", "--scenario", str(scenario), "--speed", "max", "--duration",
+                     "5", "--link", str(old), option, str(target), "--quiet"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and message.format(folder=tmp_path / "folder", old=old).replace(
+            "--truth", option) in err[0], err
+        assert {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()} == kept
+
+
 def test_ctrl_c_ends_the_run_like_sigterm(tmp_path: Path) -> None:
     """SIGINT delivered at its default disposition (as a terminal's Ctrl-C; a background job
     of a script starts with it ignored): the summary, the end: line, exit 0."""
