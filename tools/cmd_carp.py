@@ -14,8 +14,11 @@ import sys
 from typing import Any
 
 from physics.units import FT_M
-from tools.errors import UsageError
+from tools.errors import UsageError, check_outputs, check_writable
 
+#: A custom system's drag coefficients unless given: vertical, and horizontal (the seed's).
+CUSTOM_CD = 0.80
+CUSTOM_CDX = 0.30
 #: the choices of --profile-format: "auto" and physics.profiles.FORMATS (repeated here so that
 #: --help does not import the station; a test checks they agree)
 PROFILE_FORMATS = ("auto", "profile", "uwyo-csv", "uwyo-text", "sharppy", "igra2", "iem-json")
@@ -72,10 +75,10 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--mass-kg", required=True, type=float, metavar="KG",
                    help="total descending mass (payload and parachute), kg")
     p.add_argument("--area-m2", type=float, metavar="A", help="custom: vertical reference area")
-    p.add_argument("--cd", type=float, default=0.80, metavar="CD",
-                   help="custom: vertical drag coefficient (default 0.80)")
-    p.add_argument("--cdx", type=float, default=0.30, metavar="CD",
-                   help="custom: horizontal drag coefficient (default 0.30, seed)")
+    p.add_argument("--cd", type=float, metavar="CD",
+                   help=f"custom: vertical drag coefficient (default {CUSTOM_CD:.2f})")
+    p.add_argument("--cdx", type=float, metavar="CD",
+                   help=f"custom: horizontal drag coefficient (default {CUSTOM_CDX:.2f}, seed)")
     p.add_argument("--members", type=int, default=1000, metavar="N",
                    help="Monte Carlo members (default 1000; 0: no dispersion)")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="Monte Carlo seed")
@@ -135,9 +138,14 @@ def _payload(args: argparse.Namespace) -> Any:
     if args.payload.strip().lower() == "custom":
         if args.area_m2 is None:
             raise UsageError("--payload custom needs --area-m2")
-        return Payload.custom(args.mass_kg, args.area_m2, args.cd, args.cdx)
-    if args.area_m2 is not None:
-        raise UsageError("--area-m2 is for --payload custom")
+        if not (math.isfinite(args.area_m2) and args.area_m2 > 0):
+            raise UsageError(f"--area-m2 must be > 0, got {args.area_m2}")
+        return Payload.custom(args.mass_kg, args.area_m2,
+                              CUSTOM_CD if args.cd is None else args.cd,
+                              CUSTOM_CDX if args.cdx is None else args.cdx)
+    for option, value in (("--area-m2", args.area_m2), ("--cd", args.cd), ("--cdx", args.cdx)):
+        if value is not None:  # a catalogue system has its own
+            raise UsageError(f"{option} is for --payload custom")
     return Payload.from_system(args.payload, args.mass_kg)
 
 
@@ -195,6 +203,11 @@ def run(args: argparse.Namespace) -> int:
     from ground.predict import add_carp_to_map
     from physics.profiles import read_profile
 
+    check_writable("--geojson", args.geojson)
+    check_writable("--kml", args.kml)
+    check_outputs({"--geojson": args.geojson, "--kml": args.kml}, {"--profile": args.profile})
+    if args.seed < 0:
+        raise UsageError(f"--seed must be >= 0, got {args.seed}")
     lat, lon, *rest = comma_floats(args.target, "--target", (2, 3))
     target = Target(lat, lon, rest[0] if rest else 0.0)
     if args.altitude_ft is not None:

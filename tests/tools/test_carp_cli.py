@@ -138,6 +138,10 @@ def _levels(lo: float, hi: float, step: float = 50.0, e: float = 10.0) -> list[s
     ("ok", ["--mass-kg", "-1"], "--mass-kg must be > 0"),
     ("ok", ["--members", "1"], "--members must be"),
     ("ok", ["--cdx-range", "0.5"], "--cdx-range takes 2"),
+    ("ok", ["--seed", "-1"], "--seed must be >= 0"),              # was an internal error
+    ("ok", ["--payload", "custom", "--area-m2", "-1"], "--area-m2 must be > 0"),  # the same
+    ("ok", ["--cd", "0.5"], "--cd is for --payload custom"),      # was silently ignored
+    ("ok", ["--cdx", "0.5"], "--cdx is for --payload custom"),
     ("strong", [], "target unreachable from 10000 ft"),
     ("missing", [], "No such file or directory"),
 ])
@@ -165,6 +169,23 @@ def test_bad_input_one_line_exit_2(capsys, tmp_path, case, extra, match) -> None
     assert code == 2
     assert out == ""
     assert err.count("\n") == 1 and match in err, err
+
+
+def test_maps_are_checked_before_anything_is_written(capsys, tmp_path, profile_csv) -> None:
+    # --geojson was written before an unwritable --kml failed; --kml PROFILE overwrote the
+    # profile read, and --geojson F --kml F the first map
+    prof = tmp_path / "profile.csv"
+    prof.write_bytes(profile_csv.read_bytes())
+    (tmp_path / "not_a_folder").write_text("")
+    for maps, match in [(["--geojson", str(tmp_path / "a.geojson"), "--kml",
+                          str(tmp_path / "not_a_folder" / "a.kml")], "no such folder"),
+                        (["--kml", str(prof)], "would overwrite --profile"),
+                        (["--geojson", str(tmp_path / "m"), "--kml", str(tmp_path / "m")],
+                         "would overwrite --geojson")]:
+        code, out, err = _run(capsys, "--profile", str(prof), "--members", "20", *BASE, *maps)
+        assert code == 2 and out == "" and err.count("\n") == 1 and match in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["not_a_folder", "profile.csv"]
+    assert prof.read_bytes() == profile_csv.read_bytes()
 
 
 def test_console_script_error_has_no_traceback(tmp_path) -> None:
