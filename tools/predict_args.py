@@ -101,6 +101,11 @@ def live_predictor_from_args(args: argparse.Namespace, sonde: Any,
     from ground.predict import CarpPlan, LivePredictor, PayloadPlan, PredictConfig
 
     if getattr(args, "no_predict", False):
+        given = [k for keys in OPTION_GROUPS.values() for k in keys
+                 if getattr(args, k, None) not in (None, DEFAULTS.get(k))]
+        if given:  # they would be ignored (a prior not even read)
+            raise UsageError("--no-predict contradicts " + ", ".join(
+                f"--{k.replace('_', '-')}" for k in given))
         return None
     prior = prior_from_args(args)
     payload = None

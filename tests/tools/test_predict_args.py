@@ -162,3 +162,20 @@ def test_a_flight_without_predictions_replays_without_them(nmea_file: Path,
     assert doc["sondes"] and all("predicted_landing" not in s for s in doc["sondes"])
     assert main(["replay", str(live), "--flight-dir", str(rep), "--quiet"]) == 0
     assert _products(rep) == _products(live)
+
+
+@pytest.mark.parametrize("extra, named", [
+    (["--prior", "/nonexistent/forecast.csv"], "--prior"),   # not even read: exit 0
+    (["--payload", "C-9", "--mass-kg", "112"], "--payload, --mass-kg"),
+    (["--below", "persistence"], "--below"),
+    (["--predict-every-s", "5"], "--predict-every-s"),
+])
+def test_no_predict_with_prediction_options_is_a_mistake(data_dir: Path, capsys,
+                                                          extra: list[str], named: str) -> None:
+    # they were silently ignored
+    src = str(data_dir / "gpsd" / "ublox-lea-4h.log")
+    assert main(["ground", "--source", src, "--no-predict", "--quiet", *extra]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err == f"chutewind ground: error: --no-predict contradicts {named}\n"
+    assert main(["ground", "--source", src, "--no-predict", "--quiet"]) == 0
