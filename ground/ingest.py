@@ -39,7 +39,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ground.net.ingest import KIND_NET, NetStreamDecoder, looks_like_message
-from ground.sources.avaps import AvapsDecoder, looks_like_dfile
+from ground.sources.avaps import DAMAGED_LINE_REASONS, AvapsDecoder, looks_like_dfile
 from protocol.autodetect import (
     GNSS_KINDS,
     KIND_MAVLINK,
@@ -144,8 +144,7 @@ class AvapsStreamDecoder:
     def rejected_frames(self) -> int:
         """Lines that could not be used (malformed), not counting headers and blank lines."""
         c = self.decoder.counters
-        return sum(c.get(k, 0) for k in ("bad_field_count", "bad_number", "bad_time",
-                                         "not_avaps", "overlong"))
+        return sum(c.get(k, 0) for k in DAMAGED_LINE_REASONS)
 
 
 def detect_kind(prefix: bytes, final: bool = False) -> str | None:

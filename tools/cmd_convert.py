@@ -75,15 +75,20 @@ def input_kind(path: Path) -> str:
                       "QC netCDF or CSV, EOL)", data=str(path))
 
 
-def read_track(path: Path, kind: str, velocity: str):  # noqa: ANN201 - list[Epoch], str
-    """The recorded epochs of ``path`` and the velocity source to use with them."""
+def read_track(path: Path, kind: str, velocity: str,
+               damaged: dict[str, int] | None = None):  # noqa: ANN201 - list[Epoch], str
+    """The recorded epochs of ``path`` and the velocity source to use with them; the lines
+    of a D-file that could not be used are counted into ``damaged`` by reason."""
     from ground.errors import GroundError
     from ground.sources.aspen_nc import read_aspen_netcdf
-    from ground.sources.avaps import read_aspen_qc_csv, read_dfile
+    from ground.sources.avaps import DAMAGED_LINE_REASONS, read_aspen_qc_csv, read_dfile
     from ground.sources.eol import read_eol
 
     if kind == "dfile":
         snd = read_dfile(path)
+        if damaged is not None:
+            damaged.update({k: snd.counters[k] for k in DAMAGED_LINE_REASONS
+                            if snd.counters.get(k)})
         epochs = [e for e in snd.epochs if snd.sonde_id is None or e.source == snd.sonde_id]
         return epochs, "record" if velocity == "auto" else velocity
     reader = {"aspen_nc": read_aspen_netcdf, "aspen_csv": read_aspen_qc_csv,
@@ -99,6 +104,8 @@ def run(args: argparse.Namespace) -> int:
     from tools.errors import UsageError
 
     src = Path(args.source)
+    if src.is_dir():
+        raise UsageError(f"{src} is a folder, not a recorded drop")
     if not src.is_file():
         raise UsageError(f"no such file: {src}")
     if not (args.rate_hz > 0 and args.rate_hz <= 20):
@@ -111,7 +118,8 @@ def run(args: argparse.Namespace) -> int:
     if out is not None and not out.parent.is_dir():
         raise UsageError(f"--out {out}: no such folder {out.parent}")
     kind = input_kind(src)
-    epochs, vel = read_track(src, kind, args.velocity)
+    damaged: dict[str, int] = {}
+    epochs, vel = read_track(src, kind, args.velocity, damaged)
     fixes = gps_epochs(epochs, args.rate_hz, velocity=vel)
     if not fixes:
         raise UsageError(f"{src.name}: no 3-D fix with a time to convert")
@@ -127,4 +135,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"chutewind convert: {src.name} ({kind}) -> {args.out}: {len(fixes)} epochs at "
           f"{args.rate_hz:g} Hz over {t1 - t0:.0f} s (GGA+RMC, velocity from the {vel})",
           file=sys.stderr)
+    if damaged:
+        print(f"chutewind convert: warning: {src.name}: {sum(damaged.values())} damaged lines "
+              "skipped (" + ", ".join(f"{k} {v}" for k, v in damaged.items()) + ")",
+              file=sys.stderr)
     return 0

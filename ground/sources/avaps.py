@@ -54,6 +54,8 @@ log = logging.getLogger(__name__)
 
 #: Number of whitespace-separated tokens on a data line (prefix, code, id, date, time + 15).
 _N_TOKENS = 20
+#: The :class:`AvapsDecoder` counters of lines that could not be used (damaged).
+DAMAGED_LINE_REASONS = ("bad_field_count", "bad_number", "bad_time", "not_avaps", "overlong")
 _HEADER_KINDS = frozenset({"STA", "COM", "LAU", "END", "VER", "FMT", "TOF"})
 
 

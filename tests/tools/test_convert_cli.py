@@ -64,6 +64,7 @@ def test_the_converted_drop_flies_through_the_station(data_dir, tmp_path):
     ("dropsonde/D20240811_173334QC.csv", ["--velocity", "record"], "records no GPS velocity"),
     ("SOURCES.md", [], "none of the drop formats"),
     ("no_such_file.4", [], "no such file"),
+    ("dropsonde", [], "is a folder, not a recorded drop"),  # was "no such file"
 ])
 def test_mistakes_are_one_line_and_touch_no_output(source, argv, message, data_dir, tmp_path,
                                                    capsys):
@@ -84,3 +85,20 @@ def test_out_in_a_missing_folder_is_named_as_given(data_dir, tmp_path, capsys):
     assert rc == 2 and len(err.strip().splitlines()) == 1, err
     assert f"--out {out}: no such folder" in err and ".part" not in err, err
     assert not out.parent.exists()
+
+
+def test_damaged_d_file_lines_are_counted_and_said(data_dir, tmp_path, capsys):
+    # the lines a damaged D-file loses were dropped without a word
+    lines = (data_dir / "dropsonde" / "D20240811_174332.7").read_bytes().splitlines(True)
+    data = [i for i, ln in enumerate(lines) if ln.startswith(b"AVAPS-D")]
+    for i in data[100:103]:
+        lines[i] = lines[i][:60] + b"\n"                       # cut: bad_field_count
+    lines[data[200]] = lines[data[200]].replace(b"240811", b"24O811", 1)  # bad_time
+    src = tmp_path / "D_damaged.7"
+    src.write_bytes(b"".join(lines))
+    assert main(["convert", str(src), "--out", str(tmp_path / "x.nmea")]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1] == ("chutewind convert: warning: D_damaged.7: 4 damaged lines skipped "
+                       "(bad_field_count 3, bad_time 1)"), err
+    assert main(["convert", str(data_dir / RSS903), "--out", str(tmp_path / "y.nmea")]) == 0
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1  # a sound file: no warning
