@@ -97,6 +97,7 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     from ground.flightdir import resolve_input
     from ground.folders import REVIEW_NAME
+    from ground.products import warnings_for
     from ground.sonde import DEFAULT_SONDE, load_sonde_file
     from ground.viz.review import review_recording
     from tools.errors import UsageError
@@ -145,6 +146,8 @@ def run(args: argparse.Namespace) -> int:
         if ground is None and res.predictor is not None:
             print(f"{prog}: no landing predictions: the ground elevation is unknown "
                   "(give --ground-msl)", file=sys.stderr)
+        for warning in warnings_for(st):  # what the data did not show, as the station says
+            print(f"{prog}: warning: {warning}", file=sys.stderr)
         print(f"{prog}: {res.chunks} chunks from {inp.source} -> {res.rrd_path}; open it "
               f"with: rerun {res.rrd_path}", file=sys.stderr)
     serve_until_interrupted(prog, res.recording, args.quiet)

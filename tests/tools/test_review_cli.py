@@ -165,3 +165,18 @@ def test_review_serves_the_recording_until_stopped(flight, tmp_path) -> None:
 
     assert not port_open("127.0.0.1", web) and not port_open("127.0.0.1", grpc)
     assert (tmp_path / "s.rrd").stat().st_size > 0
+
+
+def test_what_the_data_did_not_show_is_said(data_dir, tmp_path, capsys) -> None:
+    # review said nothing of damaged sentences or bytes it could not read (ground does)
+    src = tmp_path / "damaged.log"
+    text = (data_dir / "gpsd" / "ublox-lea-4h.log").read_bytes()
+    src.write_bytes(text.replace(b"*", b"*0", 5))        # five bad checksums
+    assert main(["review", str(src), "--out", str(tmp_path / "r.rrd")]) == 0
+    err = capsys.readouterr().err
+    assert ("chutewind review: warning: stream the source: 5 damaged nmea sentences/frames/"
+            "lines rejected" in err), err
+    noise = tmp_path / "noise.bin"
+    noise.write_bytes(bytes(range(256)) * 40)
+    assert main(["review", str(noise), "--out", str(tmp_path / "n.rrd")]) == 0
+    assert "chutewind review: warning: no telemetry recognised" in capsys.readouterr().err
