@@ -149,6 +149,22 @@ def _payload(args: argparse.Namespace) -> Any:
     return Payload.from_system(args.payload, args.mass_kg)
 
 
+def _check_fall_time(payload: Any, release_msl_m: float, agl_m: float) -> None:
+    """UsageError for a payload that cannot land within the trajectories' time limit even at
+    its steady descent rate at the release (the fastest of its fall: the air is thinnest
+    there): an absurd --area-m2 or --mass-kg, said at once rather than after minutes of
+    integration."""
+    from physics.sensitivity import descent_rate_ms
+    from physics.trajectory import T_MAX_S
+
+    fastest = float(descent_rate_ms(payload.mass_kg, payload.cd_vertical,
+                                    payload.reference_area_m2, release_msl_m))
+    if agl_m > fastest * T_MAX_S:
+        raise UsageError(f"the payload would fall for more than {T_MAX_S:.0f} s (at most "
+                         f"{fastest:.3g} m/s over {agl_m:.0f} m): check --area-m2 and "
+                         "--mass-kg")
+
+
 def table(doc: dict[str, Any]) -> str:
     """The human-readable CARP (what the command prints without --json)."""
     r, t, a, f, p = doc["release"], doc["target"], doc["aircraft"], doc["fall"], doc["payload"]
@@ -223,6 +239,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("the release altitude must be a number")
     approach = Approach(args.heading, args.kias, agl_m)
     payload = _payload(args)
+    _check_fall_time(payload, target.elev_msl_m + agl_m, agl_m)
     if args.members != 0 and not 2 <= args.members <= 100_000:
         raise UsageError(f"--members must be 0 or 2..100000, got {args.members}")
     for name in ("max_gap_m", "max_extrapolation_m"):

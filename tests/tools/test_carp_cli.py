@@ -141,6 +141,7 @@ def _levels(lo: float, hi: float, step: float = 50.0, e: float = 10.0) -> list[s
     ("ok", ["--seed", "-1"], "--seed must be >= 0"),              # was an internal error
     ("ok", ["--payload", "custom", "--area-m2", "-1"], "--area-m2 must be > 0"),  # the same
     ("ok", ["--cd", "0.5"], "--cd is for --payload custom"),      # was silently ignored
+    ("ok", ["--payload", "custom", "--area-m2", "1e9"], "would fall for more than 7200 s"),
     ("ok", ["--cdx", "0.5"], "--cdx is for --payload custom"),
     ("strong", [], "target unreachable from 10000 ft"),
     ("missing", [], "No such file or directory"),
