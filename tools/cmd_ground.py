@@ -366,6 +366,11 @@ def run(args: argparse.Namespace) -> int:
     session, rec, pool, net = _start_station(setup, link, kind)
     _run_session(args, session, link, rec, pool, net, paths)
     report_end(PROG, session, args)
+    damage = {k: v for k, v in getattr(link, "format_stats", {}).items()
+              if k in ("damaged", "resyncs", "truncated") and v}
+    if damage and not args.quiet:  # the file itself: cut short, or damaged where it was read
+        print(f"{PROG}: warning: source file damage: "
+              + ", ".join(f"{k} {v}" for k, v in damage.items()), file=sys.stderr)
     write_prediction_maps(PROG, live, paths, args)
     return 0
 

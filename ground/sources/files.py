@@ -110,16 +110,28 @@ def _line_time(date_tok: bytes, time_tok: bytes) -> float | None:
     return None if times is None else times[0]
 
 
-def avaps_items(path: Path) -> Iterator[TimedItem]:
+def avaps_items(path: Path, counters: dict[str, int] | None = None
+                ) -> Iterator[TimedItem]:
     """One item per line of a D-file (plain or gzipped), stamped with the line's UTC time
     (POSIX s).
 
     Lines without a parseable time (comments, damaged lines) take the previous line's time
-    (None before any): they are still delivered, so a raw log holds every byte.
+    (None before any): they are still delivered, so a raw log holds every byte. A gzipped
+    file cut short (or damaged) gives what decompresses before the damage, then ends,
+    counted as ``truncated`` in ``counters``.
     """
     t: float | None = None
     with open_maybe_gzip(path) as f:
-        for raw in f:
+        lines = iter(f)
+        while True:
+            try:
+                raw = next(lines)
+            except StopIteration:
+                return
+            except (EOFError, zlib.error, gzip.BadGzipFile):
+                if counters is not None:
+                    counters["truncated"] = counters.get("truncated", 0) + 1
+                return
             toks = raw.split()
             if len(toks) >= 5 and toks[0].startswith(b"AVAPS-"):
                 tt = _line_time(toks[3], toks[4])

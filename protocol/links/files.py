@@ -275,8 +275,9 @@ class FileSourceLink(Link):
     (``rawlog``: damaged, bytes_skipped, truncated; ``tlog``: resyncs, bytes_skipped,
     truncated; ``nmea``: comment_lines, time_jumps), and every damage or resync also counts in
     ``stats.errors``. Writing to a source drops the write (counted). ``items`` reads a
-    format this package does not know: a callable ``items(path)`` yielding ``(recorded time
-    or None, data, peer)`` items, given with its ``file_kind`` name.
+    format this package does not know: a callable ``items(path, counters)`` yielding
+    ``(recorded time or None, data, peer)`` items and counting what it could not read into
+    ``counters`` (:attr:`format_stats`), given with its ``file_kind`` name.
     """
 
     kind = "file"
@@ -290,7 +291,7 @@ class FileSourceLink(Link):
         name: str | None = None,
         clock: Clock | None = None,
         on_event: EventCallback | None = None,
-        items: Callable[[Path], Iterator[Item]] | None = None,
+        items: Callable[[Path, dict[str, int]], Iterator[Item]] | None = None,
     ) -> None:
         self.path = Path(path)
         super().__init__(name or str(self.path), clock, on_event)
@@ -312,7 +313,7 @@ class FileSourceLink(Link):
                 raise LinkError("a file source with its own item reader needs a file_kind")
             self.file_kind = file_kind
             self.format_stats: dict[str, int] = {}
-            self._items: Iterator[Item] = items(self.path)
+            self._items: Iterator[Item] = items(self.path, self.format_stats)
             self._emit(OPENED, f"{self.file_kind} file, {timing} timing")
             return
         self.file_kind = file_kind or detect_file_kind(self.path)

@@ -40,6 +40,18 @@ def test_gzipped_dfile_reads_as_the_plain_one(data_dir, tmp_path):
     assert first.speed_ms == 30.35 and first.course_deg == pytest.approx(6.79)
 
 
+def test_a_cut_gzipped_dfile_gives_what_it_holds(data_dir, tmp_path):
+    # a gzip stream cut short raised EOFError through the station (an internal error)
+    gz = data_dir / RSS / "D20080815_172011_P.1.gz"
+    cut = tmp_path / "cut.gz"
+    cut.write_bytes(gz.read_bytes()[:gz.stat().st_size // 2])
+    counters: dict[str, int] = {}
+    lines = list(avaps_items(cut, counters))
+    whole = gzip.decompress(gz.read_bytes()).splitlines(True)
+    assert counters == {"truncated": 1} and 100 < len(lines) < len(whole)
+    assert [raw for _, raw, _ in lines] == whole[:len(lines)]
+
+
 def test_gzipped_dfile_is_a_station_source(data_dir):
     gz = data_dir / RSS / "D20080815_172011_P.1.gz"
     assert detect_source_file(gz) == "avaps"

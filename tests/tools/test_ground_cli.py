@@ -166,6 +166,21 @@ def test_a_folder_holding_a_flight_is_not_written_over(tmp_path: Path, data_dir:
     assert cli("replay", str(fd), "--flight-dir", str(tmp_path / "again"), "--quiet") == 0
 
 
+def test_a_cut_gzipped_dfile_is_read_up_to_the_cut(data_dir: Path, tmp_path: Path,
+                                                   capsys) -> None:
+    # it was an internal error (EOFError from gzip), exit 1, no products
+    gz = data_dir / "dropsonde_rss903_2008" / "D20080815_173856_P.3.gz"
+    cut = tmp_path / "cut.gz"
+    cut.write_bytes(gz.read_bytes()[:gz.stat().st_size // 2])
+    out = tmp_path / "s.json"
+    assert cli("ground", "--source", str(cut), "--ground-msl", "0", "--no-predict",
+               "--summary-json", str(out)) == 0
+    err = capsys.readouterr().err
+    assert "internal error" not in err, err
+    assert "chutewind ground: warning: source file damage: truncated 1" in err, err
+    assert json.loads(out.read_text())["sondes"][0]["fixes"] > 300
+
+
 # --- real peers ----------------------------------------------------------------------------
 def _spawn(*argv: str) -> subprocess.Popen:
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
