@@ -40,7 +40,8 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="F.nmea", required=True,
                    help="the NMEA file to write ('-': standard output)")
     p.add_argument("--rate-hz", metavar="HZ", type=float, default=2.0,
-                   help="the receiver's output rate (default 2)")
+                   help="the receiver's output rate (default 2): the record's fixes thinned "
+                        "to it, never interpolated")
     p.add_argument("--velocity", choices=VELOCITY_CHOICES, default="auto",
                    help="speed and course from the record's GPS velocity or derived from the "
                         "track (default auto: the record's where the format has one)")
@@ -100,6 +101,8 @@ def read_track(path: Path, kind: str, velocity: str,
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from ground.sources.gps_nmea import gps_epochs, nmea_lines
     from tools.errors import UsageError
 
@@ -135,6 +138,12 @@ def run(args: argparse.Namespace) -> int:
     print(f"chutewind convert: {src.name} ({kind}) -> {args.out}: {len(fixes)} epochs at "
           f"{args.rate_hz:g} Hz over {t1 - t0:.0f} s (GGA+RMC, velocity from the {vel})",
           file=sys.stderr)
+    # the fixes are thinned to the rate, never made up: a rate above the record's is said
+    step = float(np.median(np.diff([e.time_utc_s for e in fixes]))) if len(fixes) > 1 else 0.0
+    if step * args.rate_hz > 1.5:
+        print(f"chutewind convert: warning: {src.name} holds a fix every {step:g} s "
+              f"(median): --rate-hz {args.rate_hz:g} keeps them all and adds none",
+              file=sys.stderr)
     if damaged:
         print(f"chutewind convert: warning: {src.name}: {sum(damaged.values())} damaged lines "
               "skipped (" + ", ".join(f"{k} {v}" for k, v in damaged.items()) + ")",

@@ -102,3 +102,15 @@ def test_damaged_d_file_lines_are_counted_and_said(data_dir, tmp_path, capsys):
                        "(bad_field_count 3, bad_time 1)"), err
     assert main(["convert", str(data_dir / RSS903), "--out", str(tmp_path / "y.nmea")]) == 0
     assert len(capsys.readouterr().err.strip().splitlines()) == 1  # a sound file: no warning
+
+
+def test_a_rate_above_the_records_is_said(data_dir, tmp_path, capsys):
+    # "--rate-hz 10" on a 2 Hz drop printed "at 10 Hz" and wrote the 2 Hz fixes: no word
+    src = str(data_dir / "dropsonde" / "D20240811_174332.7")
+    assert main(["convert", src, "--out", str(tmp_path / "a.nmea"), "--rate-hz", "10"]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1] == ("chutewind convert: warning: D20240811_174332.7 holds a fix every 0.5 s "
+                       "(median): --rate-hz 10 keeps them all and adds none"), err
+    assert main(["convert", src, "--out", str(tmp_path / "b.nmea")]) == 0
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+    assert (tmp_path / "a.nmea").read_bytes() == (tmp_path / "b.nmea").read_bytes()
