@@ -55,7 +55,8 @@ log = logging.getLogger(__name__)
 #: Number of whitespace-separated tokens on a data line (prefix, code, id, date, time + 15).
 _N_TOKENS = 20
 #: The :class:`AvapsDecoder` counters of lines that could not be used (damaged).
-DAMAGED_LINE_REASONS = ("bad_field_count", "bad_number", "bad_time", "not_avaps", "overlong")
+DAMAGED_LINE_REASONS = ("bad_field_count", "bad_number", "bad_time", "not_avaps",
+                        "bad_sonde_id", "overlong")
 _HEADER_KINDS = frozenset({"STA", "COM", "LAU", "END", "VER", "FMT", "TOF"})
 
 
@@ -96,7 +97,8 @@ class AvapsDecoder:
 
     Never raises on bad input: every line is counted in :attr:`counters` under one reason
     (``data``, ``header``, ``aircraft_obs``, ``no_sonde_data``, ``bad_field_count``,
-    ``bad_number``, ``bad_time``, ``not_avaps``, ``blank``) and fields outside their physical
+    ``bad_number``, ``bad_time``, ``not_avaps``, ``bad_sonde_id`` (not letters and digits,
+    or not of the length and kind of the file's sonde id), ``blank``) and fields outside their physical
     range are counted as ``out_of_range_<field>`` and dropped (None). ``launch_time_utc_s`` is
     set from the ``LAU`` line, ``sonde_id`` from the first line that names one.
     """
@@ -131,6 +133,11 @@ class AvapsDecoder:
             return None
         if len(code) != 3 or code[0] not in "PS" or not code[1:].isdigit():
             self.counters["not_avaps"] += 1
+            return None
+        sid, own = toks[2], self.sonde_id
+        if not (sid.isascii() and sid.isalnum()) or (own is not None and (
+                len(sid) != len(own) or (own.isdigit() and not sid.isdigit()))):
+            self.counters["bad_sonde_id"] += 1  # a damaged id: not a sonde of its own
             return None
         times = parse_line_time(toks[3], toks[4])
         if times is None:

@@ -264,3 +264,19 @@ def test_validation_drops_pair_with_their_qc_profiles(data_dir):
         assert len(q.wind_samples()[0]) > 500
     q = read_aspen_qc_csv(d / "D20240831_130923QC.csv.gz")
     assert (q.params["ChuteArea"], q.params["DropSondeMass"]) == ("400", "158")
+
+
+def test_a_damaged_sonde_id_is_a_damaged_line_not_another_sonde(data_dir):
+    # each damaged id made a sonde of its own: 69 phantom sondes (and as many warnings) from
+    # a D-file with one byte in 500 damaged
+    line = ("AVAPS-D04 S00 234150007 240811 173334.50  147.83 -37.58  12.57 200.07 213.47 "
+            "-13.20  -24.642752  11.038282 99999.00   9  12.57 999.00   9  3.51 14499.51")
+    damaged = [line.replace("234150007", bad) for bad in
+               ("2341\xc00007", "23415=007", "2341500", "23415A007", "2341500070")]
+    snd = decode_lines(["AVAPS-T04 STA 234150007 240811 172949.96", line, *damaged, line])
+    assert snd.counters["bad_sonde_id"] == 5 and snd.counters["data"] == 2
+    assert {e.source for e in snd.epochs} == {"234150007"}
+    # a second sonde heard on the channel (same kind of id) is still a sonde of its own
+    two = read_dfile(data_dir / "dropsonde" / "D20240811_173838.6")
+    assert two.counters.get("bad_sonde_id", 0) == 0
+    assert {e.source for e in two.epochs} == {"234140294", "234140488"}
