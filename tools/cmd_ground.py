@@ -21,6 +21,9 @@ from typing import Any
 
 from physics.units import FT_M
 
+#: --quiet-s unless given: the quiet period (s) before --exit-on-landing stops a live run.
+QUIET_S_DEFAULT = 30.0
+
 EPILOG = """\
 products (in --flight-dir, or where the per-product options say):
   raw.cwlog     every received byte with its receive time (replay it: chutewind replay)
@@ -94,8 +97,8 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--exit-on-landing", action="store_true",
                    help="live links: stop once every released sonde has landed and "
                         "--quiet-s seconds passed without a new release or landing")
-    p.add_argument("--quiet-s", metavar="S", type=float, default=30.0,
-                   help="quiet period for --exit-on-landing (default 30 s)")
+    p.add_argument("--quiet-s", metavar="S", type=float, default=QUIET_S_DEFAULT,
+                   help=f"quiet period for --exit-on-landing (default {QUIET_S_DEFAULT:g} s)")
     p.add_argument("--end-on-stdin-eof", action="store_true",
                    help="live links: the sender has ended when standard input closes; "
                         "read what the link still holds, then stop (chutewind fly closes "
@@ -346,6 +349,7 @@ def run(args: argparse.Namespace) -> int:
     publishing = publish_settings(args)
     source_spec = parse_link(args.source)
     is_file = isinstance(source_spec, FileSpec)
+    _check_source_options(args, is_file)
     clock, flight_dir = _clock_and_folder(args, is_file)
     paths = ProductPaths.resolve(flight_dir, rawlog=args.rawlog, fixes_csv=args.fixes_csv,
                                  profile_csv=args.profile_csv, summary_json=args.summary_json)
@@ -440,6 +444,23 @@ def _check_link_options(args: argparse.Namespace) -> None:
     check_number("--quiet-s", args.quiet_s, 0.0, 86400.0)
     if isinstance(args.baud, int) and args.baud <= 0:
         raise UsageError(f"--baud must be a positive integer or auto, got {args.baud}")
+
+
+def _check_source_options(args: argparse.Namespace, is_file: bool) -> None:
+    """The options of one kind of source refused for the other (they did nothing): a file
+    ends at its end and has no baud rate; only a file has a recorded pace."""
+    from tools.errors import UsageError
+
+    if is_file:
+        live_only = [o for o, given in (("--exit-on-landing", args.exit_on_landing),
+                                        ("--quiet-s", args.quiet_s != QUIET_S_DEFAULT),
+                                        ("--end-on-stdin-eof", args.end_on_stdin_eof),
+                                        ("--baud", args.baud is not None)) if given]
+        if live_only:
+            raise UsageError(f"{', '.join(live_only)}: for a live link; a file source is read "
+                             "to its end")
+    elif args.timing != "fast":
+        raise UsageError("--timing is for a file source: a live link comes at its own pace")
 
 
 def _clock_and_folder(args: argparse.Namespace, is_file: bool) -> tuple[Any, Any]:

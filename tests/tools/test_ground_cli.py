@@ -116,6 +116,26 @@ def test_cli_mistakes_one_line_exit_2(tmp_path: Path, argv: list[str], message: 
     assert len(lines) == 1 and message in lines[0], proc.stderr
 
 
+@pytest.mark.parametrize("argv, message", [
+    (["--source", "x.log", "--exit-on-landing"], "--exit-on-landing: for a live link"),
+    (["--source", "x.log", "--quiet-s", "5"], "--quiet-s: for a live link"),
+    (["--source", "x.log", "--baud", "4800"], "--baud: for a live link"),
+    (["--source", "x.log", "--end-on-stdin-eof"], "--end-on-stdin-eof: for a live link"),
+    (["--source", "udpin:127.0.0.1:0", "--timing", "recorded"],
+     "--timing is for a file source"),
+])
+def test_options_of_the_other_kind_of_source_are_refused(tmp_path: Path, capsys, argv,
+                                                         message: str) -> None:
+    # they did nothing, silently (a file is read to its end, a live link has no pace to keep)
+    src = tmp_path / "x.log"
+    src.write_text("$GPGGA,,,,,,0,,,,,,,,*66\n")
+    argv = [str(src) if a == "x.log" else a for a in argv]
+    assert cli("ground", *argv, "--flight-dir", str(tmp_path / "f")) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+    assert not (tmp_path / "f").exists()
+
+
 def test_bad_sonde_file_and_not_a_rawlog(tmp_path: Path, data_dir: Path, capsys) -> None:
     bad = tmp_path / "s.toml"
     bad.write_text("[sonde]\nmass_kg = -1\n")
