@@ -350,6 +350,8 @@ def run(args: argparse.Namespace) -> int:
     source_spec = parse_link(args.source)
     is_file = isinstance(source_spec, FileSpec)
     _check_source_options(args, is_file)
+    if is_file:
+        check_telemetry_file(source_spec.path, "--source")
     clock, flight_dir = _clock_and_folder(args, is_file)
     paths = ProductPaths.resolve(flight_dir, rawlog=args.rawlog, fixes_csv=args.fixes_csv,
                                  profile_csv=args.profile_csv, summary_json=args.summary_json)
@@ -461,6 +463,46 @@ def _check_source_options(args: argparse.Namespace, is_file: bool) -> None:
                              "to its end")
     elif args.timing != "fast":
         raise UsageError("--timing is for a file source: a live link comes at its own pace")
+
+
+#: What the drop formats ``chutewind convert`` reads are, for the user told so.
+_REFERENCE_KINDS = {"aspen_nc": "an ASPEN QC netCDF file", "aspen_csv": "an ASPEN QC CSV file",
+                    "eol": "an NCAR EOL sounding file"}
+
+
+def check_telemetry_file(path: str | os.PathLike[str], option: str) -> None:
+    """UsageError for a file that no source reads but another command does: a drop's
+    quality-controlled profile (``chutewind convert`` makes the NMEA its GPS would have sent)
+    or a wind profile or sounding (a ``--prior``). Anything else unrecognised is read as
+    bytes, counted and warned about (the stream's rule)."""
+    import zlib
+    from pathlib import Path
+
+    from ground.errors import GroundError
+    from ground.sources.files import detect_source_file, open_maybe_gzip
+    from physics.profiles import detect_format
+    from tools.cmd_convert import HEAD_BYTES, input_kind
+    from tools.errors import UsageError
+
+    if not os.path.isfile(path) or detect_source_file(path) != "bytes":
+        return
+    try:
+        kind = input_kind(Path(os.fspath(path)))
+    except GroundError:
+        kind = None
+    if kind in _REFERENCE_KINDS:
+        raise UsageError(f"{option} {path} is {_REFERENCE_KINDS[kind]} (a drop's profile, not "
+                         f"telemetry): 'chutewind convert {path} --out FILE.nmea' writes the "
+                         "NMEA its GPS would have sent")
+    try:
+        with open_maybe_gzip(path) as f:
+            text = f.read(HEAD_BYTES).decode("latin-1")
+    except (OSError, EOFError, zlib.error):
+        return
+    fmt = detect_format(text)
+    if fmt is not None:
+        raise UsageError(f"{option} {path} is a wind profile ({fmt}), not telemetry: give it "
+                         "as --prior")
 
 
 def _clock_and_folder(args: argparse.Namespace, is_file: bool) -> tuple[Any, Any]:

@@ -100,11 +100,14 @@ def run(args: argparse.Namespace) -> int:
     from ground.products import warnings_for
     from ground.sonde import DEFAULT_SONDE, load_sonde_file
     from ground.viz.review import review_recording
+    from tools.cmd_ground import check_telemetry_file
     from tools.errors import UsageError
     from tools.predict_args import apply_recorded
 
     prog = "chutewind review"
     inp = resolve_input(args.source)
+    if inp.flight_dir is None:
+        check_telemetry_file(inp.source, "RAWLOG_OR_FLIGHT_DIR")
     notes = apply_recorded(args, inp.prediction)
     for name in ("ground_msl", "bin_m"):
         v = getattr(args, name)

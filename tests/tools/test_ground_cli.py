@@ -411,3 +411,25 @@ def test_crash_loses_nothing_received(tmp_path: Path) -> None:
     doc = json.loads((rep / "summary.json").read_text())
     assert doc["sondes"][0]["release"] is not None
     assert (rep / "fixes.csv").read_text().count("\n") > 100
+
+
+@pytest.mark.parametrize(("rel", "said"), [
+    ("dropsonde_qc_eurec4a/D20200122_152800QC.nc", "is an ASPEN QC netCDF file"),
+    ("dropsonde/D20240811_174332QC.csv", "is an ASPEN QC CSV file"),
+    ("dropsonde_rss903_2008/D20080815_172011_PQC.eol.gz", "is an NCAR EOL sounding file"),
+    ("soundings/iem/raob_1999-05-04_00Z_56stations.json", "is a wind profile (iem-json)"),
+])
+def test_a_reference_file_as_source_says_which_command_reads_it(
+        data_dir: Path, tmp_path: Path, capsys, rel: str, said: str) -> None:
+    # real files of tests/data (tests/data/SOURCES.md) that are a drop's quality-controlled
+    # profile or a sounding, not telemetry: one line naming the command that reads them,
+    # exit 2, no folder made (they used to run as bytes and exit 0 with empty products)
+    src = data_dir / rel
+    out = tmp_path / "out"
+    assert cli("ground", "--source", str(src), "--flight-dir", str(out)) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and said in err[0], err
+    assert ("chutewind convert" in err[0]) == ("profile (" not in said)
+    assert not out.exists()
+    assert cli("review", str(src), "--out", str(tmp_path / "r.rrd"), "--viewer", "none") == 2
+    assert said in capsys.readouterr().err and not (tmp_path / "r.rrd").exists()
