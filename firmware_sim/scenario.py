@@ -241,6 +241,8 @@ def resolve_scenario(name_or_path: str | Path | None) -> Path:
     if path.suffix != ".toml" and "/" not in text:
         raise ScenarioError(f"no scenario {text!r}: not a shipped scenario "
                             f"({', '.join(shipped)}) and no such file", text)
+    if path.is_dir():
+        raise ScenarioError(f"scenario {text} is a folder, not a scenario file", text)
     raise ScenarioError(f"scenario file {text} does not exist", text)
 
 

@@ -105,6 +105,10 @@ def test_name_or_path(tmp_path: Path) -> None:
     assert resolve_scenario(str(f)) == f
     with pytest.raises(ScenarioError, match="not a shipped scenario"):
         resolve_scenario("c9_100k")
+    with pytest.raises(ScenarioError, match="is a folder, not a scenario file"):
+        resolve_scenario(str(tmp_path))
+    with pytest.raises(ScenarioError, match="does not exist"):
+        resolve_scenario(str(tmp_path / "none.toml"))
 
 
 @pytest.mark.parametrize(("table", "values", "message"), [
