@@ -40,6 +40,13 @@ LABEL_MARGIN = (0.22, 0.07, 0.045)
 #: Hodograph labels closer than this share of the outer ring to one already drawn are left
 #: out (a steady wind puts every level on one point).
 HODO_LABEL_SPACING = 0.12
+#: Where the hodograph's S goes, in shares of the outer ring's radius below the centre.
+HODO_S_Y = 1.05
+#: Width / height of each profile chart's view in the nominal window (the blueprint's
+#: shares of its WINDOW_PT, checked by the tests), and the least step between the key's
+#: entries as a share of that view's height (a label is about 18 px of its 560).
+PROFILE_VIEW_ASPECT = 0.466
+KEY_STEP_MIN_SHARE = 0.032
 #: Compass names of the direction axis ticks.
 COMPASS = {0: "N", 90: "E", 180: "S", 270: "W", 360: "N"}
 
@@ -190,9 +197,18 @@ def profile_bounds(alt_lo_m: float, alt_hi_m: float, x_max: float, x_scale: floa
     kms = _km_ticks(alt_lo_m, alt_hi_m)
     y0, y1 = float(alt_y(kms[0])), float(alt_y(kms[-1]))
     w, h = x_max / x_scale, y0 - y1
-    ml, mb, mk = LABEL_MARGIN
-    return Bounds(x_min=-ml * w, x_max=w * 1.06, y_min=y1 - (key_entries + 1.0) * mk * h,
-                  y_max=y0 + 3.4 * mb * h)
+    ml, mb, _ = LABEL_MARGIN
+    return Bounds(x_min=-ml * w, x_max=w * 1.06,
+                  y_min=y1 - (key_entries + 1.0) * key_step(w, h), y_max=y0 + 3.4 * mb * h)
+
+
+def key_step(width: float, height: float) -> float:
+    """The step between a profile chart's key entries (chart units) for a chart ``width``
+    by ``height`` units: a share of its height, or, for a chart wide for its view (fitted
+    by its width, so drawn smaller: a fast wind), what keeps the labels a label apart."""
+    ml = LABEL_MARGIN[0]
+    by_width = KEY_STEP_MIN_SHARE * (1.06 + ml) * width / PROFILE_VIEW_ASPECT
+    return max(LABEL_MARGIN[2] * height, by_width)
 
 
 def profile_axes(alt_lo_m: float, alt_hi_m: float, x_max: float, x_step: float,
@@ -238,11 +254,12 @@ def profile_axes(alt_lo_m: float, alt_hi_m: float, x_max: float, x_step: float,
     return ax, grid
 
 
-def key_points(x_center: float, y_top: float, height: float, n: int
+def key_points(x_center: float, y_top: float, height: float, n: int, width: float = 0.0
                ) -> list[tuple[float, float]]:
     """Where the ``n`` entries of a chart's key go: stacked above the chart's top line
-    (``y_top``; the chart ``height`` units tall), first entry highest."""
-    step = LABEL_MARGIN[2] * height
+    (``y_top``; the chart ``width`` by ``height`` units), first entry highest, a
+    :func:`key_step` apart."""
+    step = key_step(width, height)
     return [(x_center, y_top - step * (n - i)) for i in range(n)]
 
 
@@ -283,7 +300,8 @@ def hodograph_axes(speed_max_ms: float) -> Chart:
         c.labels.append(f"{r:g} m/s")
     c.strips.append(np.array([[-top, 0.0], [top, 0.0]]))
     c.strips.append(np.array([[0.0, -top], [0.0, top]]))
-    c.points += [(1.15 * top, 0.0), (0.0, -1.12 * top), (-1.15 * top, 0.0), (0.0, 1.12 * top)]
+    c.points += [(1.15 * top, 0.0), (0.0, -1.12 * top), (-1.15 * top, 0.0),
+                 (0.0, HODO_S_Y * top)]
     c.labels += ["E", "N", "W", "S"]
     return c
 
@@ -343,7 +361,9 @@ def label_anchors(points: Sequence[tuple[float, float]], labels: Sequence[str], 
 def hodograph_bounds(speed_max_ms: float) -> Bounds:
     """The hodograph's extent: its outer ring and the compass letters."""
     top = nice_top(speed_max_ms, 5.0 if speed_max_ms <= 20.0 else 10.0)
-    return Bounds(x_min=-1.25 * top, x_max=1.25 * top, y_min=-1.2 * top, y_max=1.2 * top)
+    # Rerun draws a label from its point down: the S under the outer ring needs its box
+    return Bounds(x_min=-1.25 * top, x_max=1.25 * top, y_min=-1.2 * top,
+                  y_max=(HODO_S_Y + LABEL_HEIGHT + 0.03) * top)
 
 
 def km_labels(alt_msl_m: Sequence[float], xy: NDArray[np.float64], min_spacing: float = 0.0

@@ -61,7 +61,10 @@ class Profiles:
         frm = np.array([r.wind_from_deg for r in rows])
         sig = np.array([r.sigma_ms for r in rows])
         ok = sig <= self.max_sigma_ms
-        top = float(spd[ok].max()) if ok.any() else float(spd.max())
+        # the extent of the converged bins only: it only ever grows, and the first draws
+        # (nothing converged yet) would fix it at the release transient's speed (the
+        # aircraft's, 70 m/s and more for a real drop), squashing the whole profile
+        top = float(spd[ok].max()) if ok.any() else 0.0
         self._axes(float(alt.min()), float(alt.max()), top, ctx)
         _lo, _hi, x_max = self._axes_extent  # type: ignore[misc]
         r = rr.Radius.ui_points(1.75)
@@ -89,7 +92,11 @@ class Profiles:
         self._chart_key(leaf, color, ctx)
         if not ok.all():
             self._chart_key("unconverged", style.UNCONVERGED_COLOR, ctx)
-        self._hodograph(s, alt, rows, leaf, color, ctx)
+        if ok.any():
+            # the converged bins only, as the profile's line: an unconverged bin is the
+            # release transient (the aircraft's speed), not wind
+            self._hodograph(s, alt[ok], [r for r, k in zip(rows, ok, strict=True) if k],
+                            leaf, color, ctx)
 
     def _hodograph(self, s: SondeView, alt: np.ndarray, rows: list, leaf: str,
                    color: tuple[int, int, int], ctx: Ctx) -> None:
@@ -207,7 +214,7 @@ class Profiles:
         h = kms_lo - kms_hi
         for root, width in (("profile/speed", top),
                             ("profile/direction", 360.0 / style.DIRECTION_UNIT_DEG)):
-            pts = charts.key_points(0.62 * width, kms_hi, h, len(names))
+            pts = charts.key_points(0.62 * width, kms_hi, h, len(names), width)
             self._log(ctx, f"{root}/key",
                       rr.Points2D(pts, labels=names, colors=colors, radii=0.01,
                                   show_labels=True, draw_order=50.0))

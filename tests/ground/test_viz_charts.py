@@ -98,6 +98,32 @@ def test_chart_bounds_hold_the_labels_and_the_key() -> None:
     assert all(b.y_min < y < top for _, y in keys)
 
 
+def test_profile_key_entries_stay_a_label_apart_in_a_fast_wind() -> None:
+    """A 70 m/s speed chart is fitted to its view by its width: the key's entries are
+    still about a label's height (18 px) apart in the nominal view, as in a slow one."""
+    from ground.viz import blueprint
+    vw = 1920.0 * blueprint.COLUMN_SHARES[2] / sum(blueprint.COLUMN_SHARES) / 2.0
+    vh = 1040.0 * blueprint.VIEWPORT_HEIGHT_SHARE * 3.0 / 5.0
+    assert vw / vh == pytest.approx(charts.PROFILE_VIEW_ASPECT, abs=0.005)
+    for x_max in (10.0, 30.0, 70.0):
+        b = charts.profile_bounds(0.0, 15000.0 if x_max > 30 else 3000.0, x_max, 1.0, 3)
+        px = min(vw / (b.x_max - b.x_min), vh / (b.y_max - b.y_min))   # px per unit
+        top = float(charts.alt_y(15000.0 if x_max > 30 else 3000.0))
+        keys = charts.key_points(0.62 * x_max, top, -top, 3, x_max)
+        assert (keys[1][1] - keys[0][1]) * px >= 17.0
+        assert all(b.y_min < y < top for _, y in keys)
+
+
+def test_hodograph_bounds_hold_the_s() -> None:
+    """The S is drawn from its point down, under the outer ring: inside the bounds."""
+    for speed in (4.0, 12.0, 70.0):
+        ax = charts.hodograph_axes(speed)
+        top = charts.nice_top(speed, 5.0 if speed <= 20.0 else 10.0)
+        x, y = ax.points[ax.labels.index("S")]
+        box = charts.label_box(x, y, "S", top)
+        assert box[2] > top and box[3] <= charts.hodograph_bounds(speed).y_max
+
+
 def test_hodograph_rings() -> None:
     ax = charts.hodograph_axes(23.0)                 # up to 30 m/s: 5, 10, 15, 20, 30
     rings = [lab for lab in ax.labels if lab.endswith("m/s")]

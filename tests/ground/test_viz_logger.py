@@ -237,11 +237,13 @@ def test_profile_charts_match_the_station(recorded) -> None:
     assert xy[:, 1] == pytest.approx([-r.alt_msl_m / style.PROFILE_ALT_UNIT_M for r in rows],
                                      abs=1e-4)
     assert len(dots) == sum(r.sigma_ms > 1.0 for r in rows)   # PredictConfig.max_sigma_ms
-    # the hodograph: segments between neighbouring bins, bottom to top
+    # the hodograph: segments between neighbouring converged bins, bottom to top (an
+    # unconverged bin is the release transient, not wind)
     segs = column(data["/hodograph/1/smoothed"], "LineStrips2D:strips")[-1]
     hodo = np.array([segs[0][0]] + [s[1] for s in segs])
-    assert hodo[:, 0] == pytest.approx([r.wind_e_ms for r in rows], abs=1e-4)
-    assert hodo[:, 1] == pytest.approx([-r.wind_n_ms for r in rows], abs=1e-4)
+    conv = [r for r in rows if r.sigma_ms <= 1.0]
+    assert hodo[:, 0] == pytest.approx([r.wind_e_ms for r in conv], abs=1e-4)
+    assert hodo[:, 1] == pytest.approx([-r.wind_n_ms for r in conv], abs=1e-4)
     # the live profile's +-1 sigma: one bar per converged bin, v - sigma to v + sigma
     live = st.sondes["1"].live_bins.rows()
     bars = column(data["/profile/speed/1/live_sigma"], "LineStrips2D:strips")[-1]
@@ -250,6 +252,39 @@ def test_profile_charts_match_the_station(recorded) -> None:
     assert [b[1][0] - b[0][0] for b in bars] == pytest.approx(
         [min(r.wind_speed_ms + r.sigma_ms, 10.0) - max(r.wind_speed_ms - r.sigma_ms, 0.0)
          for r in ok], abs=1e-4)
+
+
+def test_chart_extents_are_the_converged_bins(recorded) -> None:
+    """The speed axis and the hodograph's rings reach the converged bins' fastest wind
+    (8.25 m/s: 10), not the release transient's speed the first profiles hold (before
+    any bin converged): the extent only grows, so it would squash the whole flight."""
+    data, lg = recorded["data"], recorded["logger"]
+    assert lg._axes_extent[2] == 10.0
+    rings = [lab for lab in column(data["/hodograph/axes/labels"], "Points2D:labels")[-1]
+             if lab.endswith("m/s")]
+    assert rings == ["5 m/s", "10 m/s"]
+
+
+def test_unconverged_bins_set_no_extent_and_no_hodograph(tmp_path) -> None:
+    """A first live profile whose bins have all still the aircraft's speed (sigma over the
+    limit, as a real drop's from 14 km) neither widens the charts nor draws a hodograph."""
+    from types import SimpleNamespace
+    st = Station(ground_msl_m=0.0)
+    rec = FlightRecording.start(st, tmp_path / "f.rrd", replay=True)
+    lg = rec.logger
+    fl = fly(FlightPlan(release_alt_msl_m=1500.0, rate_hz=5.0, ground_msl_m=0.0),
+             ConstantWind(*WIND))
+    for c in list(mavlink_chunks(fl))[:40]:
+        st.feed(c)
+    sv = next(iter(lg.sondes.values()))
+    rows = [SimpleNamespace(alt_msl_m=1400.0 + 50.0 * i, wind_speed_ms=70.0,
+                            wind_from_deg=200.0, sigma_ms=9.0, wind_e_ms=24.0,
+                            wind_n_ms=66.0) for i in range(3)]
+    lg._profile_charts(sv, rows, "live", style.LIVE_COLOR, lg._ctx(None, None))
+    assert lg._axes_extent is not None and lg._axes_extent[2] == 5.0
+    rec.close()
+    data = read(tmp_path / "f.rrd")
+    assert not any(p.startswith(f"/hodograph/{style.sonde_part(sv.id)}") for p in data)
 
 
 def test_blueprint_is_stored(recorded) -> None:
