@@ -82,6 +82,9 @@ class ViewPlan:
     carp: bool = False
     payload: bool = False
     timeline: str = TL_UTC
+    #: per :data:`ground.viz.style.SERIES_VIEWS`, the top of a ``labelled`` view's y range
+    #: (:func:`ground.viz.charts.labelled_top`; None or missing: the viewer's fit)
+    series_tops: tuple[float | None, ...] = ()
 
 
 def _bounds(b: Bounds | None) -> rrb.VisualBounds2D | None:
@@ -90,8 +93,20 @@ def _bounds(b: Bounds | None) -> rrb.VisualBounds2D | None:
     return rrb.VisualBounds2D(x_range=[b.x_min, b.x_max], y_range=[b.y_min, b.y_max])
 
 
-def _series_view(v: style.SeriesView, sondes: tuple[str, ...]) -> rrb.TimeSeriesView:
-    """One time series view over the whole flight (module docstring)."""
+def _y_axis(v: style.SeriesView, top: float | None) -> rrb.ScalarAxis | None:
+    """The y range of a series view: 0-360 deg for a direction, 0-``top`` where the plan
+    gives one (so that a labelled tick shows), else the viewer's fit."""
+    if v.y_axis == "circle":
+        return rrb.ScalarAxis(range=(0.0, 360.0))
+    if v.y_axis == "labelled" and top is not None:
+        return rrb.ScalarAxis(range=(0.0, float(top)))
+    return None
+
+
+def _series_view(v: style.SeriesView, sondes: tuple[str, ...], top: float | None = None
+                 ) -> rrb.TimeSeriesView:
+    """One time series view over the whole flight (module docstring); ``top`` the top of its
+    y range (:func:`_y_axis`)."""
     origin = f"series/{v.kind}"
     contents: list[str] = ["$origin/**"]
     overrides: dict[str, Any] = {}
@@ -111,7 +126,7 @@ def _series_view(v: style.SeriesView, sondes: tuple[str, ...]) -> rrb.TimeSeries
                           end=rrb.TimeRangeBoundary.infinite())
     return rrb.TimeSeriesView(
         origin=origin, contents=contents, name=v.title, overrides=overrides or None,
-        axis_x=rrb.TimeAxis(view_range=whole, link="Independent"),
+        axis_x=rrb.TimeAxis(view_range=whole, link="Independent"), axis_y=_y_axis(v, top),
         plot_legend=rrb.PlotLegend(visible=False))
 
 
@@ -152,7 +167,8 @@ def flight_blueprint(plan: ViewPlan | None = None, panels: bool = True) -> rrb.B
             column_shares=list(WORLD_SHARE)),
         row_shares=list(SPACE_ROWS),
     )
-    views = [_series_view(v, p.sondes) for v in SERIES_VIEWS]
+    tops = p.series_tops + (None,) * (len(SERIES_VIEWS) - len(p.series_tops))
+    views = [_series_view(v, p.sondes, top) for v, top in zip(SERIES_VIEWS, tops, strict=True)]
     link = [v for v, spec in zip(views, SERIES_VIEWS, strict=True) if spec.kind == "link"]
     series = rrb.Vertical(*(v for v in views if v not in link), rrb.Tabs(*link),
                           row_shares=[1.0] * (len(views) - len(link)) + [1.2])

@@ -185,6 +185,28 @@ def nice_top(value: float, step: float) -> float:
     return max(step, math.ceil(value / step - 1e-9) * step)
 
 
+#: Rerun's plots (egui_plot) tick the y axis at powers of ten only and label a tick level
+#: only when its ticks are at least about 22 points apart: in a series panel about 80 points
+#: tall that is at most SERIES_TICKS_LABELLED intervals (measured on the viewer's
+#: screenshots, rerun 0.41: 0-360 deg labelled at 100s, 0-430 s not).
+SERIES_TICKS_LABELLED = 3.5
+#: How far above its labelled tick a range given by :func:`labelled_top` ends.
+SERIES_TOP_MARGIN = 1.1
+
+
+def labelled_top(max_value: float) -> float | None:
+    """The top of a series panel's y range from 0 that shows a labelled tick above 0, for
+    data reaching ``max_value`` (> 0); None where the viewer's own fit labels one already
+    (at most :data:`SERIES_TICKS_LABELLED` intervals of a power of ten below the top), or
+    for no data. A range of 0-8.5 m/s gets 0-11 (ticks 0 and 10), 0-6,579 m 0-11,000."""
+    if not (math.isfinite(max_value) and max_value > 0):
+        return None
+    step = 10.0 ** math.floor(math.log10(max_value))
+    if max_value / step <= SERIES_TICKS_LABELLED:
+        return None
+    return SERIES_TOP_MARGIN * 10.0 * step
+
+
 def _km_ticks(alt_lo_m: float, alt_hi_m: float) -> list[float]:
     lo = math.floor(alt_lo_m / 1000.0)
     hi = math.ceil(alt_hi_m / 1000.0)

@@ -59,7 +59,7 @@ from ground.viz import blueprint, style
 from ground.viz.buffers import Ctx, Rows, SondeView, index_groups
 from ground.viz.drawing import Drawing
 from ground.viz.framing import GeoBox
-from ground.viz.planning import Planning
+from ground.viz.planning import LABELLED_SERIES, Planning
 from ground.viz.profiles import Profiles
 from ground.viz.style import TL_FIX, TL_RX, TL_UTC
 from ground.viz.tracks import Tracks
@@ -108,6 +108,8 @@ class RerunLogger(Drawing, Profiles, Planning, Tracks):
         self.rx0: float | None = None
         self.rx = 0.0
         self._rows: dict[str, Rows] = {}
+        #: per series entity of a ``labelled`` view, the largest value of each of its columns
+        self.series_max: dict[str, tuple[float, ...]] = {}
         self._pending = 0
         self._last_flush = self.wall()
         self._axes_extent: tuple[float, float, float] | None = None
@@ -245,6 +247,14 @@ class RerunLogger(Drawing, Profiles, Planning, Tracks):
             rows = self._rows[path] = Rows(width)
         rows.add(ctx, vals)
         self._pending += 1
+        if path.startswith(LABELLED_SERIES):
+            self._note_max(path, vals if isinstance(vals, tuple) else (vals,))
+
+    def _note_max(self, path: str, vals: tuple[Any, ...]) -> None:
+        """Keep the largest value of each column of a series entity (:attr:`series_max`)."""
+        top = self.series_max.get(path) or (-math.inf,) * len(vals)
+        self.series_max[path] = tuple(max(float(v), t) if v is not None and v == v else t
+                                      for v, t in zip(vals, top, strict=True))
 
     def event(self, ctx: Ctx | None, text: str, level: str = "INFO") -> None:
         """A line in the events log, at ``ctx`` (None: the latest time), its UTC time of day
@@ -574,7 +584,9 @@ class RerunLogger(Drawing, Profiles, Planning, Tracks):
             return
         damaged = self.station.ingest.rejected_frames_of(s.id)
         rows = Rows(4)
-        rows.add(ctx, (s.fixes, s.rejected, damaged, s.no_fix))
+        counts = (s.fixes, s.rejected, damaged, s.no_fix)
+        rows.add(ctx, counts)
+        self._note_max(s.paths["link"], counts)
         self.counters["rows"] += rows.send(self.rec, s.paths["link"])
 
     def close(self) -> None:

@@ -23,6 +23,9 @@ REPLAN_ZOOM = 0.5
 REPLAN_EYE = 0.2
 #: Share of a box's size it must grow by before what frames it (scale bar, axes) is redrawn.
 FRAME_STEP = 0.05
+#: The entity prefixes of the series views whose y range the plan sets from their data.
+LABELLED_SERIES = tuple(sorted({f"series/{v.kind}/" for v in style.SERIES_VIEWS
+                                if v.y_axis == "labelled"}))
 
 
 class Planning:
@@ -35,6 +38,7 @@ class Planning:
     scale_m: float | None
     sondes: dict[str, Any]
     chart_keys: dict[str, tuple[int, ...]]
+    series_max: dict[str, tuple[float, ...]]
     carp_given: bool
     payload_given: bool
     last_utc: float | None
@@ -77,8 +81,23 @@ class Planning:
         return blueprint.ViewPlan(
             sondes=tuple(self.sondes), map_zoom=zoom, eye=eye, speed_bounds=sb,
             direction_bounds=db, hodograph_bounds=hb, carp=self.carp_given,
-            payload=self.payload_given,
+            payload=self.payload_given, series_tops=self._series_tops(),
             timeline=TL_FIX if self.seq >= 0 and self.last_utc is None else TL_UTC)
+
+    def _series_tops(self) -> tuple[float | None, ...]:
+        """Per :data:`ground.viz.style.SERIES_VIEWS`, the top of its y range from 0 (None: the
+        viewer's fit), from the largest value its entities hold so far."""
+        out: list[float | None] = []
+        for v in style.SERIES_VIEWS:
+            if v.y_axis != "labelled":
+                out.append(None)
+                continue
+            col = 1 if v.part == "second" else 0
+            prefix = f"series/{v.kind}/"
+            top = max((m[col] for p, m in self.series_max.items()
+                       if p.startswith(prefix) and len(m) > col), default=-math.inf)
+            out.append(charts.labelled_top(top))
+        return tuple(out)
 
     def send_blueprint(self, force: bool = True) -> bool:
         """Send the blueprint of :meth:`plan` (made active and default) if it differs enough
@@ -127,4 +146,4 @@ def _replan(old: blueprint.ViewPlan, new: blueprint.ViewPlan) -> bool:
         dist = np.linalg.norm(a - np.array(old.eye.target))
         if np.linalg.norm(a - b) > REPLAN_EYE * max(dist, 1.0):
             return True
-    return old.speed_bounds != new.speed_bounds
+    return old.speed_bounds != new.speed_bounds or old.series_tops != new.series_tops

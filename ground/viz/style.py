@@ -171,6 +171,9 @@ class SeriesView:
     kind: str
     title: str
     part: str = "all"
+    #: the y axis: ``auto`` (the viewer's fit), ``circle`` (0-360 deg), ``labelled`` (from 0
+    #: to a top that puts a labelled tick in the panel: :func:`ground.viz.charts.labelled_top`)
+    y_axis: str = "auto"
 
 
 #: Time series views, one quantity per axis, top to bottom. Entities (series names in
@@ -180,13 +183,15 @@ class SeriesView:
 #: latest landing prediction), ``link/{s}`` (fixes, rejected, damaged frames, no-fix epochs;
 #: cumulative) and ``link/{s}/gap`` (seconds since the previous fix).
 SERIES_VIEWS: tuple[SeriesView, ...] = (
-    SeriesView("altitude", "altitude (m MSL)"),
-    SeriesView("descent_rate", "descent rate (m/s)"),
+    SeriesView("altitude", "altitude (m MSL)", y_axis="labelled"),
+    SeriesView("descent_rate", "descent rate (m/s)", y_axis="labelled"),
     SeriesView("wind_speed", "wind speed (m/s): orange live, pale +-1 sigma, blue smoothed"),
-    SeriesView("wind_from", "wind from (deg): orange live, pale +-1 sigma, blue smoothed"),
-    SeriesView("impact", "predicted landing: CEP90 (m)", "first"),
-    SeriesView("impact", "predicted landing: time to impact (s)", "second"),
-    SeriesView("link", "link (counts): fixes, rejected, damaged frames, no-fix", "counts"),
+    SeriesView("wind_from", "wind from (deg): orange live, pale +-1 sigma, blue smoothed",
+               y_axis="circle"),
+    SeriesView("impact", "predicted landing: CEP90 (m)", "first", y_axis="labelled"),
+    SeriesView("impact", "predicted landing: time to impact (s)", "second", y_axis="labelled"),
+    SeriesView("link", "link (counts): fixes, rejected, damaged frames, no-fix", "counts",
+               y_axis="labelled"),
     SeriesView("link", "link: gap between fixes (s)", "gap"),
 )
 

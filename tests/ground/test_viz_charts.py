@@ -247,3 +247,21 @@ def test_the_height_ramp_spans_the_flight() -> None:
     c = style.altitude_colors(np.array([0.0, 8000.0, 16000.0]), 0.0, 16000.0)
     assert c[0].tolist() == [68, 1, 84] and c[2].tolist() == [253, 231, 37]
     assert c[1].tolist() == [33, 145, 140]                   # viridis at 0.5
+
+
+@pytest.mark.parametrize(("max_value", "top"), [
+    (8.5, 11.0),          # a sonde's descent rate: 0-11, ticks 0 and 10
+    (6579.0, 11000.0),    # a CEP90 at release
+    (430.0, 1100.0),      # a time to impact: 4.3 intervals of 100 are not labelled
+    (23.0, None),         # 2.3 intervals of 10: the viewer's own fit labels 10 and 20
+    (300.0, None),
+    (0.0, None),
+    (float("nan"), None),
+])
+def test_labelled_top_puts_a_labelled_tick_in_a_series_panel(max_value, top) -> None:
+    # the rule measured on Rerun 0.41's screenshots (charts.SERIES_TICKS_LABELLED): ticks at
+    # powers of ten, labelled when at most ~3.5 of their intervals fill an 80 pt panel
+    got = charts.labelled_top(max_value)
+    assert got == (pytest.approx(top) if top is not None else None)
+    if got is not None:
+        assert got > max_value and got / 10 ** np.floor(np.log10(got)) <= 1.1 + 1e-9

@@ -265,6 +265,44 @@ def test_chart_extents_are_the_converged_bins(recorded) -> None:
     assert rings == ["5 m/s", "10 m/s"]
 
 
+def test_series_panels_get_a_labelled_y_range_from_their_data(recorded) -> None:
+    """The descent-rate, CEP90 and time-to-impact panels run from 0 to a top that shows a
+    labelled tick (charts.labelled_top of the largest value logged: the viewer labels none
+    but 0 in them otherwise), the wind direction 0-360 deg; the others keep the viewer's
+    fit."""
+    from ground.viz import blueprint, charts
+
+    lg, st = recorded["logger"], recorded["station"]
+    plan = lg.plan()
+    views = dict(zip((v.title for v in style.SERIES_VIEWS), plan.series_tops, strict=True))
+    sid = next(iter(st.sondes))
+    rates = [-r for r in lg.series_max[style.series("descent_rate", sid)]]
+    assert views["descent rate (m/s)"] == charts.labelled_top(-min(rates))
+    impact = lg.series_max[style.series("impact", sid)]
+    assert views["predicted landing: CEP90 (m)"] == charts.labelled_top(impact[0])
+    assert views["predicted landing: time to impact (s)"] == charts.labelled_top(impact[1])
+    # the tracked maximum is the predictor's own largest time to impact
+    assert impact[1] == pytest.approx(max(p.time_to_impact_s for p in
+                                          recorded["pred"].sondes[sid].predictions))
+    bp = blueprint.flight_blueprint(plan)
+    series = {v.name: v for v in _views(bp.root_container) if hasattr(v, "properties")
+              and "ScalarAxis" in (v.properties or {})}
+    ranges = {str(name): series[name].properties["ScalarAxis"].range.as_arrow_array()
+              .to_pylist()[0] for name in series}
+    assert ranges["wind from (deg): orange live, pale +-1 sigma, blue smoothed"] == [0.0, 360.0]
+    for title, top in views.items():
+        if top is not None:
+            assert ranges[title] == [0.0, top]
+    assert "altitude (m MSL)" not in ranges
+
+
+def _views(node):  # noqa: ANN001, ANN202 - a blueprint container or view
+    yield node
+    for child in getattr(node, "contents", None) or []:
+        if not isinstance(child, str):
+            yield from _views(child)
+
+
 def test_unconverged_bins_set_no_extent_and_no_hodograph(tmp_path) -> None:
     """A first live profile whose bins have all still the aircraft's speed (sigma over the
     limit, as a real drop's from 14 km) neither widens the charts nor draws a hodograph."""
