@@ -68,6 +68,7 @@ from ground.carp.solver import (
     fall_of,
     fly_payload,
     horizontal_area_m2_of,
+    payload_warnings,
     record_every,
     similarity,
     solve_carp,
@@ -77,5 +78,6 @@ __all__ = ["DT_S", "KIAS_RANGE", "MAX_RELEASE_DISTANCE_M", "RECORD_DT_S", "Appro
            "CarpSolution", "Deviations", "Dispersion", "Drop", "ErrorSources", "Fall",
            "Payload", "ResponseWeights", "Target", "WindErrors", "carp_json", "carp_warnings",
            "dispersion_budget", "dispersion_stats", "fall_of", "fly_payload",
-           "gauss_markov_paths", "horizontal_area_m2_of", "monte_carlo", "record_every",
+           "gauss_markov_paths", "horizontal_area_m2_of", "monte_carlo", "payload_warnings",
+           "record_every",
            "similarity", "solve_carp", "wind_deviations", "wind_response"]

@@ -387,17 +387,23 @@ def carp_json(sol: CarpSolution, disp: Dispersion | None = None, *,
     return doc
 
 
+def payload_warnings(payload: Payload) -> list[str]:
+    """Plain-language cautions about a payload: a catalogue system's payload outside its
+    rated mass range (a custom payload has none)."""
+    try:
+        canopy = get_system(payload.system)
+    except PhysicsError:
+        return []
+    lo, hi = canopy.payload_mass_range_kg
+    m = payload.mass_kg
+    if lo <= m <= hi:
+        return []
+    return [f"payload mass {m:g} kg is outside the {canopy.name}'s {lo:g}-{hi:g} kg"]
+
+
 def carp_warnings(sol: CarpSolution) -> list[str]:
     """Plain-language cautions about a solution (payload outside its rating, low release)."""
-    out = []
-    try:
-        canopy = get_system(sol.payload.system)
-        lo, hi = canopy.payload_mass_range_kg
-        m = sol.payload.mass_kg
-        if not lo <= m <= hi:
-            out.append(f"payload mass {m:g} kg is outside the {canopy.name}'s {lo:g}-{hi:g} kg")
-    except PhysicsError:
-        pass
+    out = payload_warnings(sol.payload)
     if sol.approach.release_alt_agl_m < 150.0:
         out.append("release below 500 ft AGL: the model takes the canopy as open at release")
     return out

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from ground.carp import Payload, carp_json, carp_warnings, similarity
+from ground.carp import Payload, carp_json, carp_warnings, payload_warnings, similarity
 from ground.predict.below import BelowMethod
 from ground.predict.sonde import iso_utc
 
@@ -75,6 +75,7 @@ def apply_to_summary(live: Any, summary: dict[str, Any]) -> dict[str, Any]:
         entry["predicted_landing"] = None if last is None else last.as_json()
     if live.payload_plan is not None:
         summary["payload"] = payload_json(live)
+        summary.setdefault("warnings", []).extend(payload_warnings(live.payload_plan.payload))
     if live.carp_plan is not None:
         summary["carp"] = carp_section(live)
     summary["prediction"] = {

@@ -501,3 +501,15 @@ def test_the_gps_altitude_error_spreads_the_landing_along_the_ground_wind() -> N
     assert e1 == pytest.approx(e0, rel=0.02)
     assert min(alt.orientation_deg, 180.0 - alt.orientation_deg) < 2.0
     assert (alt.east_m, alt.north_m) == (base.east_m, base.north_m)
+
+
+@pytest.mark.parametrize(("mass_kg", "warned"), [(112.0, False), (90.0, False), (135.0, False),
+                                                 (1.0e9, True), (60.0, True)])
+def test_a_payload_outside_its_canopys_rating_is_warned_of_as_carp_does(mass_kg, warned) -> None:
+    # the C-9's rated payload, 90-135 kg (the seed's "Typical Values of Area and mass",
+    # physics.canopy.C9): the summary says so, as `chutewind carp` does for the same payload
+    live = LivePredictor(DEFAULT_SONDE, ground_msl_m=0.0,
+                         payload=PayloadPlan(Payload.from_system("C-9", mass_kg)))
+    said = [w for w in live.apply_to_summary({"sondes": []}).get("warnings", [])
+            if "outside the C-9's 90-135 kg" in w]
+    assert bool(said) is warned
