@@ -147,8 +147,12 @@ class FixesCsvWriter:
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     """Write ``text`` to ``path`` through a temporary file in the same folder and a rename,
-    so that a reader sees the old or the new content, never a mix. GroundError on failure."""
-    p = Path(path)
+    so that a reader sees the old or the new content, never a mix. A symbolic link is
+    written through (its target replaced); a device or a pipe is refused (a rename would
+    replace the device itself). GroundError on failure."""
+    p = Path(os.path.realpath(path))
+    if p.exists() and not p.is_file():
+        raise GroundError(f"cannot write {path}: not a regular file", data=str(path))
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent or ".")
         try:

@@ -43,7 +43,7 @@ PathMap = Mapping[str, str | os.PathLike[str] | None]
 
 def check_outputs(outputs: PathMap, inputs: PathMap | None = None) -> None:
     """UsageError when an output would overwrite a file the command reads or another of its
-    outputs: ``outputs`` and ``inputs`` map what names a file (an option, ``FILE``) to its
+    outputs, or is a device or a pipe: ``outputs`` and ``inputs`` map what names a file (an option, ``FILE``) to its
     path, None (or ``-``, standard output) where there is none. Checked before any output is
     made, so that a mistyped path costs nothing."""
     seen: dict[str, str] = {}
@@ -54,6 +54,11 @@ def check_outputs(outputs: PathMap, inputs: PathMap | None = None) -> None:
         if path is None or str(path) == "-":
             continue
         key = os.path.realpath(os.fspath(path))
+        if os.path.exists(key) and not (os.path.isfile(key) or os.path.isdir(key)):
+            # products are written to a temporary file and renamed over the path: over a
+            # device (as root) that would replace /dev/null or /dev/full with a file
+            raise UsageError(f"{name} {path} is not a regular file (a device or a pipe): "
+                             "give a file path, or - for standard output")
         if key in seen:
             raise UsageError(f"{name} {path} would overwrite {seen[key]}: give another path")
         seen[key] = name

@@ -91,6 +91,12 @@ def _value(tok: str, sentinel: float, lo: float, hi: float) -> tuple[float | Non
 MAX_COMMENTS = 100
 
 
+def _plausible_id(sid: str) -> bool:
+    """An AVAPS sonde serial is ASCII letters and digits (e.g. ``233530220``); anything
+    else on a line is damage (or hostile: it names products)."""
+    return sid.isascii() and sid.isalnum()
+
+
 @dataclass
 class AvapsDecoder:
     """Streaming decoder of D-file lines: :meth:`feed_line` -> an :class:`Epoch` or None.
@@ -135,7 +141,7 @@ class AvapsDecoder:
             self.counters["not_avaps"] += 1
             return None
         sid, own = toks[2], self.sonde_id
-        if not (sid.isascii() and sid.isalnum()) or (own is not None and (
+        if not _plausible_id(sid) or (own is not None and (
                 len(sid) != len(own) or (own.isdigit() and not sid.isdigit()))):
             self.counters["bad_sonde_id"] += 1  # a damaged id: not a sonde of its own
             return None
@@ -163,6 +169,9 @@ class AvapsDecoder:
                 self.counters["bad_time"] += 1
                 return
             if self.sonde_id is None:
+                if not _plausible_id(toks[2]):
+                    self.counters["bad_sonde_id"] += 1
+                    return
                 self.sonde_id = toks[2]
             if kind == "LAU":
                 self.launch_time_utc_s = times[0]

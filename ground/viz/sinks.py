@@ -169,6 +169,8 @@ def optimize_rrd(path: str | os.PathLike) -> str | None:
     exe = rerun_executable()
     if exe is None:
         return f"{p}: not optimised (no rerun executable)"
+    if not p.is_file():
+        return f"{p}: not optimised (not a regular file)"
     tmp = p.with_name(f".{p.name}.optimized")
     try:
         # it dies with us (Linux: the parent-death signal): killed half-way, we leave the

@@ -5,6 +5,8 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
+import stat
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -138,3 +140,21 @@ def test_iso_utc_is_the_text_of_datetime_strftime(t_s: float) -> None:
         return
     assert iso_utc(t_s) == ref
     assert iso_utc(math.nan) is None and iso_utc(None) is None
+
+
+def test_atomic_write_refuses_a_pipe_and_writes_through_a_link(tmp_path) -> None:
+    # a product renamed over a device or a pipe would replace the node itself (as root:
+    # /dev/full became a file of JSON once); a symbolic link keeps pointing at the product
+    from ground.products import atomic_write_text
+
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    with pytest.raises(GroundError, match="not a regular file"):
+        atomic_write_text(fifo, "{}")
+    assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
+    target = tmp_path / "real.json"
+    target.write_text("old")
+    link = tmp_path / "link.json"
+    link.symlink_to(target)
+    atomic_write_text(link, "new")
+    assert link.is_symlink() and target.read_text() == "new"

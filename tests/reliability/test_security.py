@@ -328,7 +328,16 @@ def test_avaps_sonde_id_from_the_data_cannot_escape(tmp_path: Path, data_dir: Pa
     # with a second sonde, so that per-sonde profiles are written: all inside the folder
     src = (data_dir / "dropsonde" / "D20240811_174332.7").read_bytes().decode("latin-1")
     serial = src.split("AVAPS-D", 2)[1].split()[2]
-    evil = src.replace(serial, "../../../../tmp/" + "e" * 600)
+    # a serial that is a path is a damaged line to the decoder (not letters and digits):
+    # no sonde is named by it
+    path_id = src.replace(serial, "../../../../tmp/evil")
+    st = Station(ground_msl_m=0.0)
+    st.feed(Chunk(path_id.encode("latin-1"), 1.0, "a"))
+    st.finish()
+    assert not any("/" in sid or ".." in sid for sid in st.sondes)
+    assert st.ingest.streams["a"].inner.decoder.counters["bad_sonde_id"] > 1000
+    # a 600-character serial of letters is one: its products stay inside the folder
+    evil = src.replace(serial, "e" * 600)
     st = Station(ground_msl_m=0.0)
     st.feed(Chunk(evil.encode("latin-1"), 1.0, "a"))
     st.feed(Chunk(src.encode("latin-1"), 2.0, "b"))

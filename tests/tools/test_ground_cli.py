@@ -9,6 +9,7 @@ import json
 import os
 import signal
 import socket
+import stat
 import subprocess
 import sys
 import time
@@ -433,3 +434,21 @@ def test_a_reference_file_as_source_says_which_command_reads_it(
     assert not out.exists()
     assert cli("review", str(src), "--out", str(tmp_path / "r.rrd"), "--viewer", "none") == 2
     assert said in capsys.readouterr().err and not (tmp_path / "r.rrd").exists()
+
+
+def test_an_output_that_is_a_pipe_or_device_is_refused(tmp_path: Path, capsys) -> None:
+    # products are renamed over their paths: over /dev/full (as root) that replaced the
+    # device with a file once; refused in one line before anything is written (a FIFO here:
+    # a test must not risk a real device)
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    src = tmp_path / "noise.bin"
+    src.write_bytes(b"\x00" * 100)
+    out = tmp_path / "out"
+    for opt in ("--summary-json", "--profile-csv", "--fixes-csv"):
+        assert cli("ground", "--source", str(src), "--flight-dir", str(out), opt,
+                   str(fifo)) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and f"{opt} {fifo} is not a regular file" in err[0], err
+    assert not out.exists()
+    assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
