@@ -92,8 +92,9 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--timing", choices=("fast", "recorded"), default="fast",
                    help="file sources: as fast as possible (default) or at the recorded pace")
     p.add_argument("--baud", metavar="N|auto", type=_baud, default=None,
-                   help="serial speed when the link string has none (default 9600); auto "
-                        "tries 9600, 4800, 19200, 38400, 57600, 115200 until the data decode")
+                   help="serial speed (50-10000000) of a serial device whose link string "
+                        "gives none (default 9600); auto tries 9600, 4800, 19200, 38400, "
+                        "57600, 115200 until the data decode")
     p.add_argument("--exit-on-landing", action="store_true",
                    help="live links: stop once every released sonde has landed and "
                         "--quiet-s seconds passed without a new release or landing")
@@ -349,7 +350,7 @@ def run(args: argparse.Namespace) -> int:
     publishing = publish_settings(args)
     source_spec = parse_link(args.source)
     is_file = isinstance(source_spec, FileSpec)
-    _check_source_options(args, is_file)
+    _check_source_options(args, source_spec)
     if is_file:
         check_telemetry_file(source_spec.path, "--source")
     clock, flight_dir = _clock_and_folder(args, is_file)
@@ -441,19 +442,24 @@ def _check_fresh_rawlog(paths: Any, is_file: bool) -> None:
 
 
 def _check_link_options(args: argparse.Namespace) -> None:
+    from protocol.links.spec import BAUD_MAX, BAUD_MIN
     from tools.errors import UsageError
 
     check_number("--quiet-s", args.quiet_s, 0.0, 86400.0)
-    if isinstance(args.baud, int) and args.baud <= 0:
-        raise UsageError(f"--baud must be a positive integer or auto, got {args.baud}")
+    if isinstance(args.baud, int) and not BAUD_MIN <= args.baud <= BAUD_MAX:
+        # the range a link string's ,BAUD has (pyserial raised OverflowError beyond it)
+        raise UsageError(f"--baud must be {BAUD_MIN}-{BAUD_MAX} or auto, got {args.baud}")
 
 
-def _check_source_options(args: argparse.Namespace, is_file: bool) -> None:
+def _check_source_options(args: argparse.Namespace, spec: Any) -> None:
     """The options of one kind of source refused for the other (they did nothing): a file
-    ends at its end and has no baud rate; only a file has a recorded pace."""
+    ends at its end and has no baud rate; only a file has a recorded pace; ``--baud`` is
+    for a serial device (or a pty, or a pyserial URL) whose link string names no rate of
+    its own - a network link has none, and the string's ``,BAUD`` or ``,auto`` wins."""
+    from protocol.links.spec import FileSpec, PtySpec, SerialSpec, UrlSpec
     from tools.errors import UsageError
 
-    if is_file:
+    if isinstance(spec, FileSpec):
         live_only = [o for o, given in (("--exit-on-landing", args.exit_on_landing),
                                         ("--quiet-s", args.quiet_s != QUIET_S_DEFAULT),
                                         ("--end-on-stdin-eof", args.end_on_stdin_eof),
@@ -461,8 +467,19 @@ def _check_source_options(args: argparse.Namespace, is_file: bool) -> None:
         if live_only:
             raise UsageError(f"{', '.join(live_only)}: for a live link; a file source is read "
                              "to its end")
-    elif args.timing != "fast":
+        return
+    if args.timing != "fast":
         raise UsageError("--timing is for a file source: a live link comes at its own pace")
+    if args.baud is None:
+        return
+    if not isinstance(spec, SerialSpec | PtySpec | UrlSpec):
+        raise UsageError(f"--baud: for a serial device; {args.source!r} is a network link "
+                         "(no baud rate)")
+    own = ("auto" if isinstance(spec, SerialSpec) and spec.auto_baud
+           else getattr(spec, "baud", None))
+    if own is not None:
+        raise UsageError(f"--baud {args.baud} and the link string's ,{own} "
+                         f"({args.source!r}): give the rate once")
 
 
 #: What the drop formats ``chutewind convert`` reads are, for the user told so.

@@ -39,6 +39,9 @@ from protocol.errors import LinkError
 
 #: Default serial speed for devices (docs/design.md: ``/dev/ttyUSB0,9600``) and for a paced pty.
 DEFAULT_BAUD = 9600
+#: The serial speeds a link string (``,BAUD``) or a caller's baud option may name.
+BAUD_MIN = 50
+BAUD_MAX = 10_000_000
 
 #: URL schemes pyserial 3.5 ships handlers for (serial/urlhandler/protocol_*.py).
 PYSERIAL_SCHEMES = ("socket", "loop", "rfc2217", "spy", "alt", "hwgrep", "cp2110")
@@ -160,8 +163,8 @@ _NET_PREFIXES = {
 
 def _parse_baud(text: str, spec: str) -> int:
     baud = int(text)
-    if not 50 <= baud <= 10_000_000:
-        raise LinkError(f"link {spec!r}: baud must be 50-10000000, got {baud}", spec)
+    if not BAUD_MIN <= baud <= BAUD_MAX:
+        raise LinkError(f"link {spec!r}: baud must be {BAUD_MIN}-{BAUD_MAX}, got {baud}", spec)
     return baud
 
 

@@ -137,6 +137,33 @@ def test_options_of_the_other_kind_of_source_are_refused(tmp_path: Path, capsys,
     assert not (tmp_path / "f").exists()
 
 
+@pytest.mark.parametrize("argv, message", [
+    # pyserial raised OverflowError: "internal error", exit 1
+    (["--source", "TTY", "--baud", "99999999999"], "--baud must be 50-10000000"),
+    (["--source", "TTY", "--baud", "1"], "--baud must be 50-10000000"),
+    # the link string's rate won, --baud did nothing, silently
+    (["--source", "TTY,4800", "--baud", "9600"], "give the rate once"),
+    (["--source", "TTY,auto", "--baud", "4800"], "give the rate once"),
+    # a network link has no baud rate
+    (["--source", "udpin:127.0.0.1:0", "--baud", "4800"], "--baud: for a serial device"),
+    (["--source", "tcpin:127.0.0.1:0", "--baud", "auto"], "--baud: for a serial device"),
+])
+@pytest.mark.timeout(20)  # before the fix some of them ran a live station until stopped
+def test_a_baud_that_cannot_apply_is_refused(tmp_path: Path, capsys, argv: list[str],
+                                             message: str) -> None:
+    master, slave = os.openpty()   # a real serial device: the station would open it
+    try:
+        tty_path = os.ttyname(slave)
+        argv = [a.replace("TTY", tty_path) for a in argv]
+        assert cli("ground", *argv, "--flight-dir", str(tmp_path / "f")) == 2
+    finally:
+        os.close(slave)
+        os.close(master)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+    assert not (tmp_path / "f").exists()
+
+
 def test_bad_sonde_file_and_not_a_rawlog(tmp_path: Path, data_dir: Path, capsys) -> None:
     bad = tmp_path / "s.toml"
     bad.write_text("[sonde]\nmass_kg = -1\n")
