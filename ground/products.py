@@ -387,12 +387,12 @@ def warnings_for(station: Station) -> list[str]:
                        f"{tr.release.t_s - tr.reported_release.t_s:+.1f} s from the sonde's "
                        "report")
         if tr.release is not None and tr.landing is None:
-            last = tr.last_fix
+            alt = tr.last_alt_msl_m
             where = ""
-            if last is not None and last.alt_msl_m is not None:
-                where = f"; last fix at {last.alt_msl_m:.0f} m MSL"
+            if alt is not None:
+                where = f"; last fix at {alt:.0f} m MSL"
                 if g is not None:
-                    where += f" ({last.alt_msl_m - g:.0f} m above ground)"
+                    where += f" ({alt - g:.0f} m above ground)"
             out.append(f"{sid}: never landed (no landing seen in the data{where})")
         rej = c["rejected"]
         if rej and rej > 0.05 * c["received"]:

@@ -65,7 +65,9 @@ of the fixes since. At the end of the data a sonde not landed is declared landed
 still for at least half of ``landing_still_s`` (``still_at_end_of_data``), or if its last fix
 was within
 ``landing_agl_m`` of the ground elevation, when the station knows it (``signal_lost_near_ground``:
-the radio horizon ends at the ground, e.g. a dropsonde falling into the sea).
+the radio horizon ends at the ground, e.g. a dropsonde falling into the sea); a last fix
+without altitude takes that of the epoch before it within ``gap_s`` (the link was lost after
+the receiver's RMC and before its GGA: :attr:`Track.last_alt_msl_m`).
 """
 
 from __future__ import annotations
@@ -274,6 +276,22 @@ class Track:
         return "descent" if self.release is not None else "pre_release"
 
     @property
+    def last_alt_msl_m(self) -> float | None:
+        """The last fix's altitude; when it has none, that of the last epoch with one if it
+        is at most ``gap_s`` older - the last fix was cut before its altitude came (a link
+        stopped or lost after a receiver's RMC and before its GGA) or was a brief 2-D fix -,
+        else None."""
+        fix = self.last_fix
+        if fix is None:
+            return None
+        if fix.alt_msl_m is not None:
+            return fix.alt_msl_m
+        la = self._last_alt
+        if la is None or fix.t_s is None or fix.t_s - la[0] > self.config.gap_s:
+            return None
+        return la[1]
+
+    @property
     def last_t_s(self) -> float | None:
         """Time (track axis) of the last accepted epoch, None before any."""
         return self._last_t
@@ -425,10 +443,11 @@ class Track:
                 self.landing = m
                 return True
         last = self.last_fix
-        if self.ground_msl_m is not None and last.alt_msl_m is not None \
-                and last.alt_msl_m - self.ground_msl_m <= cfg.landing_agl_m:
+        alt = self.last_alt_msl_m
+        if self.ground_msl_m is not None and alt is not None \
+                and alt - self.ground_msl_m <= cfg.landing_agl_m:
             self.landing = Moment(last.t_s, last.time_utc_s, last.lat_deg, last.lon_deg,
-                                  last.alt_msl_m, "signal_lost_near_ground")
+                                  alt, "signal_lost_near_ground")
             return True
         return False
 

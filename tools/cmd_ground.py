@@ -179,9 +179,9 @@ def format_progress(session: Any) -> str:
     for s in st.sondes.values():
         tr = s.track
         txt = f"sonde {s.id}: {tr.state.replace('_', ' ')}, {tr.counters['fixes']} fixes"
-        last = tr.last_fix
-        if last is not None and last.alt_msl_m is not None:
-            txt += f", {last.alt_msl_m:.0f} m"
+        alt = tr.last_alt_msl_m
+        if alt is not None:
+            txt += f", {alt:.0f} m"
         est = s.latest
         if est is not None:
             sig = math.hypot(est.sigma_e_ms, est.sigma_n_ms) / math.sqrt(2)

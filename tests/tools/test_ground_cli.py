@@ -398,6 +398,52 @@ def test_pty_live_run_stopped_by_ctrl_c(tmp_path: Path) -> None:
     _same_products(live, rep)
 
 
+def _rmc_first(data: bytes) -> bytes:
+    """An epoch's sentences as a u-blox (and our emulator) prints them: RMC first, GGA
+    after it."""
+    lines = data.splitlines(keepends=True)
+    return b"".join(sorted(lines, key=lambda s: s[3:6] != b"RMC"))
+
+
+@pytest.mark.timeout(120)
+def test_signal_lost_near_the_ground_after_an_rmc_is_a_landing(tmp_path: Path) -> None:
+    # a receiver printing RMC before GGA whose link is lost near the ground between the two
+    # (the radio horizon, or the station stopped): the last epoch is a fix without altitude.
+    # The station took it for no altitude at all: "never landed (no landing seen in the
+    # data)", no signal_lost_near_ground landing, no "last fix at" - as the same stream cut
+    # one sentence earlier gave. The epoch before it (1/2 s earlier) had the altitude.
+    live = tmp_path / "pty"
+    proc = _spawn("ground", "--source", "pty", "--flight-dir", str(live), "--ground-msl", "0",
+                  "--no-predict")
+    far = wait_line(proc, r"connect the sonde to (\S+)").group(1)
+    fa, _ = _flights()
+    fd = os.open(far, os.O_WRONLY | os.O_NOCTTY)
+    try:
+        for c in nmea_chunks(fa):
+            data = _rmc_first(c.data)
+            if c.rx_time_s > fa.release_utc_s + 10 and b",M," in data and \
+                    float(data.split(b"GGA,")[1].split(b",")[8]) < 20.0:
+                os.write(fd, data.split(b"\r\n")[0] + b"\r\n")   # its RMC, then nothing
+                break
+            os.write(fd, data)
+            time.sleep(0.002)
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        os.close(fd)
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    summary = json.loads((live / "summary.json").read_text())
+    (s,) = summary["sondes"]
+    assert s["last_fix"]["alt_msl_m"] is None        # the cut epoch: RMC only
+    assert s["landed"] is not None, summary["warnings"]
+    assert s["landed"]["detected_by"] == "signal_lost_near_ground"
+    assert 0.0 < s["landed"]["alt_msl_m"] < 25.0
+    assert not any("never landed" in w for w in summary["warnings"])
+
+
 @pytest.mark.timeout(120)
 def test_crash_loses_nothing_received(tmp_path: Path) -> None:
     # SIGKILL mid-descent: the raw log still holds every byte written to the pty (a lossless
