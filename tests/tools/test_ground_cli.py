@@ -369,22 +369,14 @@ def test_pty_live_run_stopped_by_ctrl_c(tmp_path: Path) -> None:
     proc = _spawn("ground", "--source", "pty", "--flight-dir", str(live), "--ground-msl", "0")
     far = wait_line(proc, r"connect the sonde to (\S+)").group(1)
     fa, _ = _flights()
-    fd = os.open(far, os.O_WRONLY | os.O_NOCTTY)
-    try:
-        cut = fa.release_utc_s + 40.0
+    cut = fa.release_utc_s + 40.0
+    with _CtrlCAfterWriting(proc, far) as w:
         for c in nmea_chunks(fa):
             if c.rx_time_s > cut:
                 break
-            os.write(fd, c.data)
+            os.write(w.fd, c.data)
             time.sleep(0.002)
-        time.sleep(1.0)
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=60)
-    finally:
-        os.close(fd)
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 0, err
+    assert proc.returncode == 0, w.err
     summary = json.loads((live / "summary.json").read_text())
     (s,) = summary["sondes"]
     assert s["id"] == far and s["release"] is not None and s["landed"] is None
@@ -396,6 +388,31 @@ def test_pty_live_run_stopped_by_ctrl_c(tmp_path: Path) -> None:
     assert cli("replay", str(live / "raw.cwlog"), "--flight-dir", str(rep), "--ground-msl",
                "0", "--quiet") == 0
     _same_products(live, rep)
+
+
+class _CtrlCAfterWriting:
+    """``with _CtrlCAfterWriting(proc, far) as w: os.write(w.fd, ...)``: the pty's far end
+    opened for writing; once the body is done, a second for the station to read it, then
+    Ctrl-C (SIGINT) and its stderr in ``w.err``; the end closed and the process gone
+    whatever happens."""
+
+    def __init__(self, proc: subprocess.Popen, far: str) -> None:
+        self.proc, self.err = proc, ""
+        self.fd = os.open(far, os.O_WRONLY | os.O_NOCTTY)
+
+    def __enter__(self) -> _CtrlCAfterWriting:
+        return self
+
+    def __exit__(self, kind: object, *exc: object) -> None:
+        try:
+            if kind is None:
+                time.sleep(1.0)
+                self.proc.send_signal(signal.SIGINT)
+                _, self.err = self.proc.communicate(timeout=60)
+        finally:
+            os.close(self.fd)
+            if self.proc.poll() is None:
+                self.proc.kill()
 
 
 def _rmc_first(data: bytes) -> bytes:
@@ -417,24 +434,16 @@ def test_signal_lost_near_the_ground_after_an_rmc_is_a_landing(tmp_path: Path) -
                   "--no-predict")
     far = wait_line(proc, r"connect the sonde to (\S+)").group(1)
     fa, _ = _flights()
-    fd = os.open(far, os.O_WRONLY | os.O_NOCTTY)
-    try:
+    with _CtrlCAfterWriting(proc, far) as w:
         for c in nmea_chunks(fa):
             data = _rmc_first(c.data)
             if c.rx_time_s > fa.release_utc_s + 10 and b",M," in data and \
                     float(data.split(b"GGA,")[1].split(b",")[8]) < 20.0:
-                os.write(fd, data.split(b"\r\n")[0] + b"\r\n")   # its RMC, then nothing
+                os.write(w.fd, data.split(b"\r\n")[0] + b"\r\n")   # its RMC, then nothing
                 break
-            os.write(fd, data)
+            os.write(w.fd, data)
             time.sleep(0.002)
-        time.sleep(1.0)
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=60)
-    finally:
-        os.close(fd)
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 0, err
+    assert proc.returncode == 0, w.err
     summary = json.loads((live / "summary.json").read_text())
     (s,) = summary["sondes"]
     assert s["last_fix"]["alt_msl_m"] is None        # the cut epoch: RMC only
