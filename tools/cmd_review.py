@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -151,10 +152,40 @@ def run(args: argparse.Namespace) -> int:
                   "(give --ground-msl)", file=sys.stderr)
         for warning in warnings_for(st):  # what the data did not show, as the station says
             print(f"{prog}: warning: {warning}", file=sys.stderr)
+        other = truth_of_another_flight(truth, st) if truth else None
+        if other:
+            print(f"{prog}: warning: {other}", file=sys.stderr)
         print(f"{prog}: {res.chunks} chunks from {inp.source} -> {res.rrd_path}; open it "
               f"with: rerun {res.rrd_path}", file=sys.stderr)
     serve_until_interrupted(prog, res.recording, args.quiet)
     return 0
+
+
+#: How far (s) a truth's flight may lie outside the recording's fixes and still be its own:
+#: the sonde is heard from power-on (a minute or more before release) to after landing.
+TRUTH_SLACK_S = 3600.0
+
+
+def truth_of_another_flight(truth: str | Path, station: Any) -> str | None:
+    """A warning when the truth file's flight (release to impact, UTC) is nowhere near the
+    fixes the recording holds (another flight's truth.json drawn beside this one's winds),
+    else None; None too for a file without those times (the review said what it drew)."""
+    import json
+
+    try:
+        doc = json.loads(Path(truth).read_text(encoding="utf-8"))
+        t0, t1 = float(doc["release"]["time_utc_s"]), float(doc["impact"]["time_utc_s"])
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError):
+        return None
+    fixes = [m.time_utc_s for s in station.sondes.values()
+             for m in (s.track.first_fix, s.track.last_fix)
+             if m is not None and m.time_utc_s is not None]
+    if not fixes or (min(fixes) - TRUTH_SLACK_S <= t1 and t0 <= max(fixes) + TRUTH_SLACK_S):
+        return None
+    day = time.strftime("%Y-%m-%d %H:%M", time.gmtime(t0))
+    heard = time.strftime("%Y-%m-%d %H:%M", time.gmtime(min(fixes)))
+    return (f"the truth {truth} is of another flight (released {day} UTC; this recording's "
+            f"fixes start {heard} UTC): its winds are not this flight's")
 
 
 def serve_until_interrupted(prog: str, recording: Any, quiet: bool = False) -> None:

@@ -85,6 +85,30 @@ def test_review_of_a_flight_folder(flight, capsys) -> None:
     assert "/profile/speed/truth" in data and "/hodograph/truth" in data
 
 
+def test_a_truth_of_another_flight_is_warned_of(flight, tmp_path, capsys) -> None:
+    # the folder's own truth carries no flight times here (nothing to say); a truth whose
+    # release and impact are a year before this recording's fixes is another flight's
+    st = flight["station"]
+    t0 = st.sondes["1"].track.first_fix.time_utc_s
+    d = flight["dir"]
+    wind = json.loads((d / "truth.json").read_text())["wind"]
+    other = tmp_path / "truth.json"
+    other.write_text(json.dumps({"format": "chutewind-truth/1", "wind": wind,
+                                 "release": {"time_utc_s": t0 - 365 * 86400.0},
+                                 "impact": {"time_utc_s": t0 - 365 * 86400.0 + 500.0}}))
+    assert main(["review", str(d), "--truth", str(other), "--out",
+                 str(tmp_path / "r.rrd")]) == 0
+    said = [x for x in capsys.readouterr().err.splitlines() if "another flight" in x]
+    assert len(said) == 1 and str(other) in said[0]
+    # the same truth at this flight's own times: nothing said
+    other.write_text(json.dumps({"format": "chutewind-truth/1", "wind": wind,
+                                 "release": {"time_utc_s": t0 + 10.0},
+                                 "impact": {"time_utc_s": t0 + 300.0}}))
+    assert main(["review", str(d), "--truth", str(other), "--out",
+                 str(tmp_path / "r2.rrd")]) == 0
+    assert "another flight" not in capsys.readouterr().err
+
+
 def test_review_of_a_raw_log_with_options(flight, tmp_path, capsys) -> None:
     raw = flight["dir"] / "raw.cwlog"
     out = tmp_path / "r.rrd"
