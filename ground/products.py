@@ -145,8 +145,8 @@ class FixesCsvWriter:
         self.close()
 
 
-def atomic_write_text(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename,
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename,
     so that a reader sees the old or the new content, never a mix. A symbolic link is
     written through (its target replaced); a device or a pipe is refused (a rename would
     replace the device itself). GroundError on failure."""
@@ -156,8 +156,8 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent or ".")
         try:
-            with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-                fh.write(text)
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
             os.chmod(tmp, 0o644)  # mkstemp makes it private; products are ordinary files
             os.replace(tmp, p)
         except BaseException:
@@ -166,6 +166,11 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
             raise
     except OSError as exc:
         raise GroundError(f"cannot write {p}: {exc.strerror or exc}", data=str(p)) from exc
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> None:
+    """:func:`atomic_write_bytes` of ``text`` in UTF-8, its newlines as they are."""
+    atomic_write_bytes(path, text.encode("utf-8"))
 
 
 def profile_text(rows: list[ProfileRow], units: str = "m") -> str:

@@ -103,8 +103,9 @@ def read_track(path: Path, kind: str, velocity: str,
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from ground.products import atomic_write_bytes
     from ground.sources.gps_nmea import gps_epochs, nmea_lines
-    from tools.errors import UsageError
+    from tools.errors import UsageError, check_outputs, check_writable
 
     src = Path(args.source)
     if src.is_dir():
@@ -116,10 +117,8 @@ def run(args: argparse.Namespace) -> int:
     if len(args.talker) != 2 or not args.talker.isalpha() or not args.talker.isupper():
         raise UsageError(f"--talker must be two capital letters, got {args.talker!r}")
     out = None if args.out == "-" else Path(args.out)
-    if out is not None and (out.resolve() == src.resolve() or out.is_dir()):
-        raise UsageError(f"--out {out} would overwrite the input or is a folder")
-    if out is not None and not out.parent.is_dir():
-        raise UsageError(f"--out {out}: no such folder {out.parent}")
+    check_writable("--out", out)
+    check_outputs({"--out": out}, {"FILE": src})
     kind = input_kind(src)
     damaged: dict[str, int] = {}
     epochs, vel = read_track(src, kind, args.velocity, damaged)
@@ -131,15 +130,14 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.buffer.write(data)
         sys.stdout.buffer.flush()
     else:
-        tmp = out.with_name(out.name + ".part")
-        tmp.write_bytes(data)
-        tmp.replace(out)
+        atomic_write_bytes(out, data)
     t0, t1 = fixes[0].time_utc_s, fixes[-1].time_utc_s
-    print(f"chutewind convert: {src.name} ({kind}) -> {args.out}: {len(fixes)} epochs at "
-          f"{args.rate_hz:g} Hz over {t1 - t0:.0f} s (GGA+RMC, velocity from the {vel})",
-          file=sys.stderr)
     # the fixes are thinned to the rate, never made up: a rate above the record's is said
     step = float(np.median(np.diff([e.time_utc_s for e in fixes]))) if len(fixes) > 1 else 0.0
+    rate_hz = min(args.rate_hz, 1.0 / step) if step > 0 else args.rate_hz
+    print(f"chutewind convert: {src.name} ({kind}) -> {args.out}: {len(fixes)} epochs at "
+          f"{rate_hz:g} Hz over {t1 - t0:.0f} s (GGA+RMC, velocity from the {vel})",
+          file=sys.stderr)
     if step * args.rate_hz > 1.5:
         print(f"chutewind convert: warning: {src.name} holds a fix every {step:g} s "
               f"(median): --rate-hz {args.rate_hz:g} keeps them all and adds none",

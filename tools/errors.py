@@ -43,9 +43,9 @@ PathMap = Mapping[str, str | os.PathLike[str] | None]
 
 def check_outputs(outputs: PathMap, inputs: PathMap | None = None) -> None:
     """UsageError when an output would overwrite a file the command reads or another of its
-    outputs, or is a device or a pipe: ``outputs`` and ``inputs`` map what names a file (an option, ``FILE``) to its
-    path, None (or ``-``, standard output) where there is none. Checked before any output is
-    made, so that a mistyped path costs nothing."""
+    outputs, or is a device or a pipe: ``outputs`` and ``inputs`` map what names a file (an
+    option, ``FILE``) to its path, None (or ``-``, standard output) where there is none.
+    Checked before any output is made, so that a mistyped path costs nothing."""
     seen: dict[str, str] = {}
     for name, path in (inputs or {}).items():
         if path is not None and str(path) != "-":

@@ -7,6 +7,9 @@ content, each sentence is what pynmea2 reads back (``check=True``), the file fli
 from __future__ import annotations
 
 import json
+import os
+import stat
+from pathlib import Path
 
 import pynmea2
 import pytest
@@ -114,3 +117,26 @@ def test_a_rate_above_the_records_is_said(data_dir, tmp_path, capsys):
     assert main(["convert", src, "--out", str(tmp_path / "b.nmea")]) == 0
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
     assert (tmp_path / "a.nmea").read_bytes() == (tmp_path / "b.nmea").read_bytes()
+
+
+def test_out_may_be_neither_the_input_nor_a_device(data_dir: Path, tmp_path: Path,
+                                                   capsys) -> None:
+    # one line, exit 2, nothing touched: the NMEA is renamed over --out, which over the
+    # source would lose it and over a device (as root) would replace the device (a FIFO
+    # here: a test must not risk a real one)
+    src = tmp_path / "drop.gz"
+    src.write_bytes((data_dir / "dropsonde_rss903_2008" / "D20080815_172011_P.1.gz")
+                    .read_bytes())
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    for out, said in ((src, "would overwrite FILE"), (fifo, "is not a regular file")):
+        assert main(["convert", str(src), "--out", str(out)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and said in err[0], err
+    assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
+    assert src.read_bytes()[:2] == b"\x1f\x8b"                    # still the gzipped drop
+    # the rate said is the one written: this record has a fix every 0.5 s (2 Hz)
+    out = tmp_path / "drop.nmea"
+    assert main(["convert", str(src), "--out", str(out), "--rate-hz", "5"]) == 0
+    err = capsys.readouterr().err
+    assert "epochs at 2 Hz" in err and "--rate-hz 5 keeps them all" in err, err
