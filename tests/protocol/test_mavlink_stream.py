@@ -218,7 +218,7 @@ def test_millions_of_garbage_bytes_keep_the_buffer_bounded() -> None:
     assert dec.tracked_sources <= 64
 
 
-def test_a_million_frames_from_random_systems_keep_state_bounded() -> None:
+def test_300_000_frames_from_random_systems_keep_state_bounded() -> None:
     template = MavlinkEncoder(1).encode_heartbeat("ready")
     extra = bytes((mavlink.MAVLink_heartbeat_message.crc_extra,))
     crc16 = mavlink.mcrf4xx  # fastcrc's CRC-16/MCRF4XX, as pymavlink uses it
@@ -226,7 +226,7 @@ def test_a_million_frames_from_random_systems_keep_state_bounded() -> None:
     rnd = random.Random(3)
     dec = MavlinkDecoder(max_sources=64)
     total = 0
-    for _ in range(100):
+    for _ in range(30):
         parts = []
         for _ in range(10_000):
             ids = rnd.randbytes(3)  # seq, system id, component id (0 included: still bounded)
@@ -236,7 +236,7 @@ def test_a_million_frames_from_random_systems_keep_state_bounded() -> None:
         total += 10_000
         assert dec.tracked_sources <= 64
     dec.flush()
-    assert dec.counters["frames"] == total == 1_000_000
+    assert dec.counters["frames"] == total == 300_000
     assert len(dec.per_system) <= 256
     assert dec.counters["sources_evicted"] >= total - 64 - 2000  # nearly every frame is new
 

@@ -38,11 +38,13 @@ from tests.support.loopback import (
 RADIO = {"baud": 38400}
 
 
-def _fly(tmp_path: Path, proto: str, **impairment: object) -> Loopback:
+def _fly(tmp_path: Path, proto: str, *, predict: bool = False,
+         **impairment: object) -> Loopback:
     tables = {"downlink": RADIO}
     if impairment:
         tables["downlink.impairment"] = impairment
-    return fly_loopback(scenario_with("shear", **tables), tmp_path, proto=proto)
+    return fly_loopback(scenario_with("shear", **tables), tmp_path, proto=proto,
+                        predict=predict)
 
 
 def _release_error_s(lb: Loopback) -> float:
@@ -88,7 +90,8 @@ def _assert_one_good_flight(lb: Loopback, release_within_s: float = 2.0) -> None
 ])
 def test_random_loss_up_to_half(tmp_path: Path, proto: str, loss: float,
                                 max_err_ms: float) -> None:
-    lb = _fly(tmp_path, proto, loss=loss, seed=11) if loss else _fly(tmp_path, proto)
+    lb = (_fly(tmp_path, proto, predict=True, loss=loss, seed=11) if loss
+          else _fly(tmp_path, proto, predict=True))
     _assert_one_good_flight(lb)
     imp = lb.run.downlink.get("impairment", {})
     if loss:
@@ -151,7 +154,7 @@ def test_filter_step_linearised_about_its_own_wind() -> None:
 
 def test_a_30_s_burst_is_a_marked_gap_with_grown_uncertainty(tmp_path: Path) -> None:
     # the radio loses everything from 120 s to 150 s after power-on: 60-90 s into the descent
-    lb = _fly(tmp_path, "nmea", outages=[[120.0, 30.0]], seed=1)
+    lb = _fly(tmp_path, "nmea", predict=True, outages=[[120.0, 30.0]], seed=1)
     _assert_one_good_flight(lb)
     s = lb.station.sondes[lb.sonde_id]
     snap = s.track.snapshot()

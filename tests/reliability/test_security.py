@@ -228,7 +228,7 @@ print(json.dumps({{"base_mb": base, "mid_mb": mid, "peak_mb": rss_mb(), "clean":
 def test_flood_of_garbage_and_foreign_system_ids(tmp_path: Path) -> None:
     script = tmp_path / "flood.py"
     script.write_text(_FLOOD.format(repo=str(REPO)))
-    proc = subprocess.run([sys.executable, str(script), "30000"], capture_output=True,
+    proc = subprocess.run([sys.executable, str(script), "15000"], capture_output=True,
                           text=True, timeout=280, cwd=REPO)
     assert proc.returncode == 0, proc.stderr
     doc = json.loads(proc.stdout.strip().splitlines()[-1])

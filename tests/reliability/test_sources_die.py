@@ -79,7 +79,7 @@ def test_serial_adapter_unplugged_and_replugged(tmp_path: Path) -> None:
         cut = len(chunks) // 3             # unplugged about 40 s into the descent
         for c in chunks[:cut]:
             dev.send(c.data)
-            time.sleep(0.05)               # 10x real time at 2 Hz
+            time.sleep(0.025)              # 20x real time at 2 Hz
         time.sleep(0.5)
         dev.unplug()
         time.sleep(2.5)                    # long enough for the reopen backoff to reach 1 s
@@ -87,7 +87,7 @@ def test_serial_adapter_unplugged_and_replugged(tmp_path: Path) -> None:
         t_back = time.monotonic()
         for c in chunks[cut + 50:]:        # 25 s of flight went by unheard
             dev.send(c.data)
-            time.sleep(0.05)
+            time.sleep(0.025)
         proc.communicate(timeout=60)
     finally:
         dev.close()

@@ -74,7 +74,7 @@ class Loopback:
     chunks: list[Chunk]
     station: Station
     updates: list[Update] = field(default_factory=list)
-    #: the live impact predictor's outputs (ground.predict.live), subscribed to the station
+    #: the live impact predictor's outputs (ground.predict.live) when it was subscribed
     predictions: list[Any] = field(default_factory=list)
 
     @property
@@ -88,9 +88,10 @@ class Loopback:
 
 
 def fly_loopback(sc: Scenario, tmp_path: Path, *, proto: str | None = None,
-                 name: str = "wire", **station_kw: Any) -> Loopback:
+                 name: str = "wire", predict: bool = False, **station_kw: Any) -> Loopback:
     """Fly ``sc`` in virtual time through its impairment into a raw-log sink, then feed the
-    recorded deliveries to a station (which also gets ``station_kw``)."""
+    recorded deliveries to a station (which also gets ``station_kw``); with ``predict`` the
+    live impact predictor is subscribed to it and its outputs kept (a quarter of the work)."""
     tmp_path.mkdir(parents=True, exist_ok=True)
     wire = tmp_path / f"{name}.rawlog"
     clock = VirtualClock()
@@ -106,9 +107,10 @@ def fly_loopback(sc: Scenario, tmp_path: Path, *, proto: str | None = None,
     st = Station(sonde=station_sonde(sc), ground_msl_m=sc.release.ground_msl_m, **station_kw)
     lb = Loopback(sc, run, truth, chunks, st)
     st.subscribe(lb.updates.append)
-    live = LivePredictor(st.sonde, ground_msl_m=sc.release.ground_msl_m)
-    st.subscribe(live.observe)
-    live.subscribe(lb.predictions.append)
+    if predict:
+        live = LivePredictor(st.sonde, ground_msl_m=sc.release.ground_msl_m)
+        st.subscribe(live.observe)
+        live.subscribe(lb.predictions.append)
     st.feed_all(chunks)
     st.finish()
     return lb

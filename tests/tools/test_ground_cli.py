@@ -41,22 +41,27 @@ def _profile(path: Path) -> dict[int, tuple[float, float]]:
             for r in rows}
 
 
-@pytest.mark.parametrize("drop, target, splash", [
-    ("D20240811_173334", 0.5, True), ("D20240811_174332", 0.5, True),
+@pytest.mark.parametrize("drop, target, splash, predict", [
+    # one drop with the command's default impact predictions, the others without them (the
+    # winds do not depend on them; they are 40 % of the run)
+    ("D20240811_173334", 0.5, True, True), ("D20240811_174332", 0.5, True, False),
     # the drop that lost its link at 13 km, published by ASPEN without its dynamic correction
     # (docs/winds.md): 25 bins, recorded here as it is, not to the 0.5 m/s target
-    ("D20240811_173838", 0.65, False),
+    ("D20240811_173838", 0.65, False, False),
 ])
 def test_dropsonde_through_the_cli_matches_aspen(data_dir: Path, tmp_path: Path, drop: str,
-                                                 target: float, splash: bool) -> None:
+                                                 target: float, splash: bool,
+                                                 predict: bool) -> None:
     # reference: ASPEN V4.0.4's QC'd profile of the same drop (tests/data/SOURCES.md), binned
     # like ours; docs/winds.md's score: RMS vector difference in 50 m bins from 100 m up to 300 m below
     # release
     dfile = next((data_dir / "dropsonde").glob(f"{drop}.[0-9]"))
     out = tmp_path / "flight"
     assert cli("ground", "--source", str(dfile), "--sonde", str(SONDES / f"{drop}.sonde.toml"),
-               "--ground-msl", "0", "--flight-dir", str(out), "--quiet") == 0
+               "--ground-msl", "0", "--flight-dir", str(out), "--quiet",
+               *([] if predict else ["--no-predict"])) == 0
     summary = json.loads((out / "summary.json").read_text())
+    assert ("counters" in summary["prediction"]) == predict, summary["prediction"]
     primary = next(s for s in summary["sondes"] if s["id"] == summary["primary_sonde"])
     release = primary["release"]["alt_msl_m"]
     qc = read_aspen_qc_csv(data_dir / "dropsonde" / f"{drop}QC.csv")
