@@ -109,6 +109,13 @@ class SondeView:
     seg_xyz: list[list[float]] = field(default_factory=list)       # [e, n, u] per point
     seg_ll: list[list[float]] = field(default_factory=list)        # [lat, lon] per point
     seg_ctx: Ctx | None = None
+    seg_utc: list[float] = field(default_factory=list)  # per point (NaN: no UTC)
+    # every segment logged: index -> (UTC, lat/lon, ENU of its points), how many of its
+    # first points are hidden (before the release's run-in), and that run-in's start (UTC)
+    segments: dict[int, tuple[list[float], list[list[float]], list[list[float]]]] = \
+        field(default_factory=dict)
+    hidden: dict[int, int] = field(default_factory=dict)
+    run_in_utc: float | None = None
     pos_ctx: Ctx | None = None
     # winds: the latest estimate's time, one arrow per altitude band along the track
     est_ctx: Ctx | None = None

@@ -61,6 +61,9 @@ class Drawing:
     geo_box: GeoBox | None
     world_lo: np.ndarray | None
     world_hi: np.ndarray | None
+    geo_other: GeoBox | None
+    world_other_lo: np.ndarray | None
+    world_other_hi: np.ndarray | None
     key_state: tuple
     axes_hi: np.ndarray | None
     color_top_m: float
@@ -225,12 +228,17 @@ class Drawing:
             self._grow_world(xyz)
 
     # --- frames, scale and key --------------------------------------------------------------
-    def _grow_geo(self, lat: Any, lon: Any) -> None:
+    def _grow_geo(self, lat: Any, lon: Any, *, track: bool = False) -> None:
+        """Grow the map's box by these points (``track``: a sonde's track, whose points
+        before a release's run-in are framed no more once it is known: tracks._reframe)."""
         b = GeoBox.around(np.asarray(lat), np.asarray(lon))
         if b is not None:
             self.geo_box = b.union(self.geo_box)
+            if not track:
+                self.geo_other = b.union(self.geo_other)
 
-    def _grow_world(self, xyz: np.ndarray) -> None:
+    def _grow_world(self, xyz: np.ndarray, *, track: bool = False) -> None:
+        """Grow the 3-D view's box by these ENU points (``track``: as in _grow_geo)."""
         p = np.asarray(xyz, dtype=float).reshape(-1, 3)
         p = p[np.all(np.isfinite(p), axis=1)]
         if not len(p):
@@ -238,6 +246,11 @@ class Drawing:
         lo, hi = p.min(axis=0), p.max(axis=0)
         self.world_lo = lo if self.world_lo is None else np.minimum(self.world_lo, lo)
         self.world_hi = hi if self.world_hi is None else np.maximum(self.world_hi, hi)
+        if not track:
+            self.world_other_lo = lo if self.world_other_lo is None else np.minimum(
+                self.world_other_lo, lo)
+            self.world_other_hi = hi if self.world_other_hi is None else np.maximum(
+                self.world_other_hi, hi)
 
     def _draw_scale(self, ctx: Ctx) -> float | None:
         """The map's scale bar at the south-west corner of what it shows (with end ticks);

@@ -129,6 +129,10 @@ class RerunLogger(Drawing, Profiles, Planning, Tracks):
         self.geo_box: GeoBox | None = None
         self.world_lo: np.ndarray | None = None
         self.world_hi: np.ndarray | None = None
+        # the same without the tracks (tracks._reframe adds the tracks' drawn points)
+        self.geo_other: GeoBox | None = None
+        self.world_other_lo: np.ndarray | None = None
+        self.world_other_hi: np.ndarray | None = None
         self.key_state: tuple = ()
         self.axes_hi: np.ndarray | None = None
         self.color_top_m = style.COLOR_TOP_M
@@ -498,6 +502,10 @@ class RerunLogger(Drawing, Profiles, Planning, Tracks):
             where = f" at {m.lat_deg:.5f}, {m.lon_deg:.5f}"
             if m.alt_msl_m is not None:
                 where += f", {m.alt_msl_m:.0f} m MSL"
+        if u.kind == "release" and m.time_utc_s is not None and self.origin is not None:
+            # at the latest time logged: the segments were drawn at their last points',
+            # which may be later than the release itself
+            self._set_run_in(s, m.time_utc_s, self._ctx(None, None))
         self.event(ctx, f"sonde {s.id}: {u.kind}{where} (detected by {m.detected_by})")
 
     def _smoothed(self, u: Update) -> None:

@@ -63,6 +63,10 @@ ARROW_S = 20.0
 BAND_M = 100.0
 #: Most points in one track segment before a new one starts (level flight, no band change).
 SEGMENT_MAX_POINTS = 300
+#: Seconds of the track before a release that stay drawn once the release is known: the
+#: run-in, 1.3 km at 130 kt, 4 km for a jet. A dropsonde rides minutes in its aircraft (60 km
+#: of it), which framed the map and the 3-D view on the aircraft's path, the drop a dot.
+RUN_IN_S = 20.0
 
 #: 2-D charts (profile views): one chart unit is 1 m/s (speed), 20 degrees (direction) and
 #: PROFILE_ALT_UNIT_M metres of altitude; altitude is drawn upward (2-D views have y down,

@@ -13,7 +13,8 @@ import numpy as np
 import rerun as rr
 
 from ground.viz import style
-from ground.viz.buffers import SondeView
+from ground.viz.buffers import Ctx, SondeView
+from ground.viz.framing import GeoBox
 
 
 class Tracks:
@@ -21,6 +22,13 @@ class Tracks:
 
     origin: tuple[float, float, float] | None
     color_top_m: float
+    sondes: dict[str, SondeView]
+    geo_box: GeoBox | None
+    world_lo: np.ndarray | None
+    world_hi: np.ndarray | None
+    geo_other: GeoBox | None
+    world_other_lo: np.ndarray | None
+    world_other_hi: np.ndarray | None
 
     def _flush_track(self, s: SondeView) -> None:
         """Append the pending fixes to the track segments; send positions and velocities."""
@@ -31,6 +39,7 @@ class Tracks:
         lon = np.array([p[1] for p in pend])
         alt = np.array([p[2] for p in pend])
         ctxs = [p[3] for p in pend]
+        utc_l = [math.nan if c.utc is None else c.utc for c in ctxs]
         xyz = self.enu(lat, lon, alt)
         base = self.origin[2]  # type: ignore[index]
         bands = np.floor((alt - base) / style.BAND_M).astype(int)
@@ -48,16 +57,18 @@ class Tracks:
                     s.seg_index += 1
                     s.seg_band = band
                     s.seg_xyz, s.seg_ll = s.seg_xyz[-1:], s.seg_ll[-1:]  # joined to the last
+                    s.seg_utc = s.seg_utc[-1:]
                 k = min(b - a, style.SEGMENT_MAX_POINTS - len(s.seg_xyz))
                 s.seg_xyz += xyz_l[a:a + k]
                 s.seg_ll += ll_l[a:a + k]
+                s.seg_utc += utc_l[a:a + k]
                 s.seg_ctx = ctxs[a + k - 1]          # a segment appears with its last point
                 a += k
         s.pos_ctx = ctxs[-1]
         self._log_segment(s)
         ll = np.column_stack([lat, lon])
-        self._grow_world(xyz)
-        self._grow_geo(lat, lon)
+        self._grow_world(xyz, track=True)
+        self._grow_geo(lat, lon, track=True)
         self._columns(style.world(s.id, "position"), ctxs,
                       lambda m: rr.Points3D.columns(positions=xyz[m]))
         self._columns(style.geo(s.id, "position"), ctxs,
@@ -72,15 +83,56 @@ class Tracks:
     def _log_segment(self, s: SondeView) -> None:
         if not s.seg_xyz or s.seg_ctx is None:
             return
+        s.segments[s.seg_index] = (list(s.seg_utc), list(s.seg_ll), list(s.seg_xyz))
+        s.hidden[s.seg_index] = self._draw_segment(s, s.seg_index, s.seg_ctx)
+
+    def _draw_segment(self, s: SondeView, index: int, ctx: Ctx) -> int:
+        """Log segment ``index`` at ``ctx`` without its points before the run-in (cleared
+        when that is all of it); returns how many of its first points it hides."""
+        utc, ll, xyz = s.segments[index]
+        hide = _hidden_points(utc, s.run_in_utc)
+        name = f"s{index:05d}"
+        if hide >= len(xyz):
+            for path in (style.world(s.id, f"track/{name}"), style.geo(s.id, f"track/{name}")):
+                self._log(ctx, path, rr.Clear(recursive=False))
+            return hide
         base = self.origin[2]  # type: ignore[index]
-        pts = np.asarray(s.seg_xyz)
+        pts = np.asarray(xyz)
         color = style.altitude_colors(float(pts[:, 2].mean()) + base, base, self.color_top_m)
-        name = f"s{s.seg_index:05d}"
-        self._log(s.seg_ctx, style.world(s.id, f"track/{name}"),
-                  rr.LineStrips3D([pts], radii=rr.Radius.ui_points(2.5), colors=color))
-        self._log(s.seg_ctx, style.geo(s.id, f"track/{name}"),
-                  rr.GeoLineStrings(lat_lon=[np.asarray(s.seg_ll)],
+        self._log(ctx, style.world(s.id, f"track/{name}"),
+                  rr.LineStrips3D([pts[hide:]], radii=rr.Radius.ui_points(2.5), colors=color))
+        self._log(ctx, style.geo(s.id, f"track/{name}"),
+                  rr.GeoLineStrings(lat_lon=[np.asarray(ll[hide:])],
                                     radii=rr.Radius.ui_points(2.5), colors=color))
+        return hide
+
+    def _set_run_in(self, s: SondeView, release_utc_s: float, ctx: Ctx) -> None:
+        """A release at ``release_utc_s`` (POSIX s) is known: the track before its run-in
+        (:data:`ground.viz.style.RUN_IN_S`) is cleared from the map and the 3-D view at
+        ``ctx`` (still drawn before it), and the views framed on what stays. A revised
+        release moves the cut either way."""
+        s.run_in_utc = release_utc_s - style.RUN_IN_S
+        for index in sorted(s.segments):
+            if _hidden_points(s.segments[index][0], s.run_in_utc) != s.hidden.get(index, 0):
+                s.hidden[index] = self._draw_segment(s, index, ctx)
+        self._reframe()
+
+    def _reframe(self) -> None:
+        """The map's and the 3-D view's boxes again: everything but the tracks, and the
+        tracks' points that are drawn."""
+        geo, lo, hi = self.geo_other, self.world_other_lo, self.world_other_hi
+        for s in self.sondes.values():
+            for index, (_, ll, xyz) in s.segments.items():
+                hide = s.hidden.get(index, 0)
+                if hide >= len(xyz):
+                    continue
+                a, p = np.asarray(ll[hide:]), np.asarray(xyz[hide:])
+                b = GeoBox.around(a[:, 0], a[:, 1])
+                if b is not None:
+                    geo = b.union(geo)
+                lo = p.min(axis=0) if lo is None else np.minimum(lo, p.min(axis=0))
+                hi = p.max(axis=0) if hi is None else np.maximum(hi, p.max(axis=0))
+        self.geo_box, self.world_lo, self.world_hi = geo, lo, hi
 
     def _flush_winds(self, s: SondeView) -> None:
         """Send the pending wind arrows."""
@@ -109,6 +161,19 @@ class Tracks:
         self._log(s.est_ctx, style.world(s.id, "wind_profile"),
                   rr.Arrows3D(origins=o, vectors=v, colors=style.rgb((*style.LIVE_COLOR, 200)),
                               radii=rr.Radius.ui_points(1.25)))
+
+
+def _hidden_points(utc: list[float], run_in_utc: float | None) -> int:
+    """How many of a segment's first points (their UTC, ascending; NaN: none) lie before
+    the run-in's start (none without one)."""
+    if run_in_utc is None:
+        return 0
+    n = 0
+    for t in utc:
+        if not t < run_in_utc:        # NaN: no UTC, kept
+            break
+        n += 1
+    return n
 
 
 def wind_arrow_step_m(span_m: float) -> float:

@@ -661,3 +661,57 @@ def test_the_3d_scale_keeps_its_labels_apart_and_the_landing_leaves_the_sonde_s(
     assert not any(column(data["/world/sonde/1/landing"], "Points3D:labels"))
     assert column(data["/world/sonde/1/landing"], "Points3D:show_labels") == [[False]]
     assert column(data["/world/sonde/1/release"], "Points3D:labels") == [["release"]]
+
+
+def test_a_long_carry_in_the_aircraft_leaves_the_views_on_the_drop(tmp_path) -> None:
+    """A dropsonde rides minutes in its aircraft (the HALO drops of tests/data: 12 min, 60 km
+    at 14 km up): the map and the 3-D view were framed on that path, the drop a dot in a
+    corner (screenshots of review on D20240811_174332). Once the release is known the track
+    before its run-in (style.RUN_IN_S) is cleared at the latest time logged - drawn before
+    it, gone after - and the views framed on what stays: the run-in, the descent, the
+    predictions."""
+    from ground.viz.framing import GeoBox, map_zoom
+    from physics.geodesy import distance_m
+
+    carry_s = 300.0
+    fl = fly(FlightPlan(release_alt_msl_m=1500.0, rate_hz=2.0, ground_msl_m=0.0,
+                        pre_release_s=carry_s), ConstantWind(*WIND))
+    st = Station(ground_msl_m=0.0)
+    path = tmp_path / "carry.rrd"
+    rec = FlightRecording.start(st, path, replay=True)
+    for c in mavlink_chunks(fl):
+        st.feed(c)
+    st.finish()
+    lg = rec.logger
+    (sv,) = lg.sondes.values()
+    box = lg.geo_box
+    plan = lg.plan()
+    rec.close()
+    e = [x for x in fl.epochs if x.has_position]
+    first, rel = e[0], st.sondes["1"].track.release
+    # the aircraft flew ~25 km in the 300 s (130 kt plus the wind): none of its start is framed
+    assert distance_m(first.lat_deg, first.lon_deg, rel.lat_deg, rel.lon_deg) > 15_000.0
+    assert not (box.lat_min <= first.lat_deg <= box.lat_max
+                and box.lon_min <= first.lon_deg <= box.lon_max)
+    w, h = box.size_m()
+    assert max(w, h) < 6_000.0, (w, h)          # the run-in (1.5 km) and the 1500 m drop's drift
+    everything = GeoBox.around(np.array([f.lat_deg for f in e]), np.array([f.lon_deg for f in e]))
+    from ground.viz import blueprint
+    assert plan.map_zoom >= map_zoom(everything, *blueprint.map_view_size_pt()) + 2.0
+    # in the recording: every map and 3-D track segment ends either cleared or with no point
+    # before the run-in; the segments of the early carry were drawn before they were cleared
+    data = read(path)
+    run_in = rel.time_utc_s - style.RUN_IN_S
+    cleared = 0
+    for p in (p for p in data if "/sonde/1/track/" in p):
+        rows = sorted(((rb.column("time_utc").to_pylist()[i], rb, i) for rb in data[p]
+                       for i in range(rb.num_rows)), key=lambda r: r[0])
+        last_t, last_rb, i = rows[-1]
+        if "Clear:is_recursive" in last_rb.schema.names:
+            cleared += 1
+            assert len(rows) >= 2 and "Clear:is_recursive" not in rows[0][1].schema.names
+        else:
+            idx = int(p.rsplit("/s", 1)[1])
+            utc = sv.segments[idx][0]
+            assert utc[sv.hidden[idx]] >= run_in or math.isnan(utc[sv.hidden[idx]])
+    assert cleared >= 2 * 1    # map and 3-D: at least one segment of the carry each
