@@ -307,8 +307,13 @@ class _Kernel:
 
         With the air sampled once (W, rho at the half-step altitude), the airspeed at the
         midpoint is R2 = R1 - dt/2 a1 (no second wind lookup), and positions advance with
-        the midpoint ground velocity R2 + W.
+        the midpoint ground velocity R2 + W. One member (K = 1: a sonde's prediction, the
+        CARP's solver, a truth flight) goes through :meth:`advance_one`, the same arithmetic
+        on floats (numpy's per-call cost was 5 times the step's).
         """
+        if P.shape[1] == 1:
+            p, v = self.advance_one(P[:, 0].tolist(), V[:, 0].tolist(), t, h)
+            return np.array(p).reshape(3, 1), np.array(v).reshape(3, 1)
         zm = P[2] + (0.5 * h) * V[2]
         rho, i, f = self.air(zm)
         we, wn = self.wind(zm, t + 0.5 * h)
@@ -347,6 +352,54 @@ class _Kernel:
         Pn[0] += h * we
         Pn[1] += h * wn
         return Pn, Vn
+
+
+    def advance_one(self, p: list[float], v: list[float], t: float, h: float
+                    ) -> tuple[list[float], list[float]]:
+        """:meth:`advance` of one member, state and result as [east, north, up] floats (its
+        arithmetic, in its order; the substeps when stiff alike)."""
+        zm = p[2] + (0.5 * h) * v[2]
+        x = zm - self.z0
+        if self.inv_step != 1.0:
+            x *= self.inv_step
+        i = int(x)
+        f = x - i
+        rho = float(self.rho_tab[i]) + f * float(self.rho_slope[i])
+        we_a, wn_a = self.wind(np.array([zm]), t + 0.5 * h)
+        we = float(np.asarray(we_a).reshape(-1)[0])
+        wn = float(np.asarray(wn_a).reshape(-1)[0])
+        r0, r1, r2 = v[0] - we, v[1] - wn, v[2]
+        sp = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+        c = rho * sp
+        stiff = c * self.k2max * h
+        if stiff > self.stiff_limit:
+            n_sub = math.ceil(stiff / self.stiff_limit)
+            hs = h / n_sub
+            for k in range(n_sub):
+                p, v = self.advance_one(p, v, t + k * hs, hs)
+            return p, v
+        kx, kz = float(self.kx[0]), float(self.kz[0])
+        kz_eff = kz if self.re_len is None else self._kz_eff_one(sp, rho, i, f)
+        d0 = kx * (0.5 * h) * c * r0
+        d1 = kx * (0.5 * h) * c * r1
+        d2 = kz_eff * c * (0.5 * h) * r2 if self.re_len is not None else kz * (0.5 * h) * c * r2
+        r0, r1, r2 = r0 - d0, r1 - d1, r2 - d2 - 0.5 * h * G0_MS2  # the midpoint airspeed
+        sp = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+        c = rho * sp
+        kz_eff = kz if self.re_len is None else self._kz_eff_one(sp, rho, i, f)
+        d0 = kx * h * c * r0
+        d1 = kx * h * c * r1
+        d2 = kz_eff * c * h * r2 if self.re_len is not None else kz * h * c * r2
+        vn = [v[0] - d0, v[1] - d1, v[2] - d2 - h * G0_MS2]
+        pn = [r0 * h + p[0] + h * we, r1 * h + p[1] + h * wn, r2 * h + p[2]]
+        return pn, vn
+
+    def _kz_eff_one(self, sp: float, rho: float, i: int, f: float) -> float:
+        """:meth:`kz_eff` of the one member."""
+        mu = float(self.mu_tab[i]) + f * float(self.mu_slope[i])
+        re = rho * sp * float(self.re_len[0]) / mu  # type: ignore[index]
+        ratio = min(max(re, RE_FLOOR), RE_CRIT) * (1.0 / RE_CRIT)
+        return float(self.kz[0]) * ratio**RE_EXPONENT
 
 
 def _state_in(pos: ArrayLike, vel: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

@@ -343,3 +343,23 @@ def test_real_sounding_good_wind_sensor(oun_wind: TabulatedWind) -> None:
     assert np.hypot(*drift) > 3000.0  # measured 3.3 km
     assert np.hypot(*(drift - integral)) < 60.0  # measured 34 m
     assert isinstance(wind, TabulatedWind)
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(mass=st.floats(60.0, 180.0), alt=st.floats(300.0, 2500.0),
+       heading=st.floats(0.0, 360.0), kias=st.floats(0.0, 160.0),
+       amp=st.floats(0.0, 15.0), reynolds=st.booleans(), dt=st.sampled_from([0.1, 0.5]))
+def test_one_member_steps_on_floats_as_members_step_on_arrays(mass, alt, heading, kias, amp,
+                                                              reynolds, dt) -> None:
+    # _Kernel.advance_one (K = 1, floats) is advance's arithmetic in its order: the member
+    # flown alone lands where it lands as one of two identical members (the array path),
+    # to the rounding of the 3-term dot product (numpy's einsum may sum it in another order)
+    body1 = DescentBody.from_canopy(C9, mass, reynolds_drag=reynolds)
+    body2 = DescentBody.from_canopy(C9, np.array([mass, mass]), reynolds_drag=reynolds)
+    release = Release(alt_msl_m=alt, heading_deg=heading, airspeed_kias=kias)
+    wind = SinusoidalWind(amp, 0.5 * amp, 1500.0, from_deg=heading + 40.0)
+    one = simulate(body1, release, wind, ground_msl_m=50.0, dt_s=dt, record_every=None)
+    two = simulate(body2, release, wind, ground_msl_m=50.0, dt_s=dt, record_every=None)
+    assert one.impact_pos_m[0] == pytest.approx(two.impact_pos_m[0], abs=1e-6)
+    assert one.impact_t_s[0] == pytest.approx(two.impact_t_s[0], abs=1e-9)
+    assert np.array_equal(two.impact_pos_m[0], two.impact_pos_m[1])

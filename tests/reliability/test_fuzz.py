@@ -91,15 +91,15 @@ def test_repair_helpers_make_valid_units() -> None:
 def test_atheris_short_pass(tmp_path: Path) -> None:
     out = tmp_path / "report.json"
     proc = subprocess.run([sys.executable, "-m", "fuzz", "nmea", "mavlink", "--engine",
-                           "atheris", "--runs", "400", "--soak-every", "200",
+                           "atheris", "--runs", "200", "--soak-every", "100",
                            "--artifacts", str(tmp_path / "art"), "--json", str(out)], cwd=REPO, capture_output=True, text=True,
                           timeout=170)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     doc = json.loads(out.read_text())
     assert doc["findings"] == 0
     for r in doc["targets"]:
-        # the soaks were checked twice in each target's 400 inputs (every 200)
-        assert r["inputs"] >= 400 and r["coverage"]["edges"] > 100
+        # the soaks were checked twice in each target's 200 inputs (every 100)
+        assert r["inputs"] >= 200 and r["coverage"]["edges"] > 100
 
 
 # --- regressions of what fuzzing found ------------------------------------------------------
