@@ -324,9 +324,8 @@ class _Kernel:
         s = np.sqrt(np.einsum("ij,ij->j", R, R))
         c = rho * s
         if c.size:
-            stiff = float(c.max()) * self.k2max * h
-            if stiff > self.stiff_limit:
-                n_sub = math.ceil(stiff / self.stiff_limit)
+            n_sub = self._substeps(float(c.max()), h)
+            if n_sub:
                 hs = h / n_sub
                 for k in range(n_sub):
                     P, V = self.advance(P, V, t + k * hs, hs)
@@ -353,6 +352,11 @@ class _Kernel:
         Pn[1] += h * wn
         return Pn, Vn
 
+    def _substeps(self, c_max: float, h: float) -> int:
+        """How many substeps a step of ``h`` s takes when its largest ``rho V`` is ``c_max``
+        (the linearised drag rate times the step over the stiff limit); 0: none."""
+        stiff = c_max * self.k2max * h
+        return math.ceil(stiff / self.stiff_limit) if stiff > self.stiff_limit else 0
 
     def advance_one(self, p: list[float], v: list[float], t: float, h: float
                     ) -> tuple[list[float], list[float]]:
@@ -371,25 +375,22 @@ class _Kernel:
         r0, r1, r2 = v[0] - we, v[1] - wn, v[2]
         sp = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
         c = rho * sp
-        stiff = c * self.k2max * h
-        if stiff > self.stiff_limit:
-            n_sub = math.ceil(stiff / self.stiff_limit)
+        n_sub = self._substeps(c, h)
+        if n_sub:
             hs = h / n_sub
             for k in range(n_sub):
                 p, v = self.advance_one(p, v, t + k * hs, hs)
             return p, v
-        kx, kz = float(self.kx[0]), float(self.kz[0])
-        kz_eff = kz if self.re_len is None else self._kz_eff_one(sp, rho, i, f)
+        kx, kz, re = float(self.kx[0]), float(self.kz[0]), self.re_len is not None
         d0 = kx * (0.5 * h) * c * r0
         d1 = kx * (0.5 * h) * c * r1
-        d2 = kz_eff * c * (0.5 * h) * r2 if self.re_len is not None else kz * (0.5 * h) * c * r2
+        d2 = (self._kz_eff_one(sp, rho, i, f) * c * (0.5 * h) if re else kz * (0.5 * h) * c) * r2
         r0, r1, r2 = r0 - d0, r1 - d1, r2 - d2 - 0.5 * h * G0_MS2  # the midpoint airspeed
         sp = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
         c = rho * sp
-        kz_eff = kz if self.re_len is None else self._kz_eff_one(sp, rho, i, f)
         d0 = kx * h * c * r0
         d1 = kx * h * c * r1
-        d2 = kz_eff * c * h * r2 if self.re_len is not None else kz * h * c * r2
+        d2 = (self._kz_eff_one(sp, rho, i, f) * c * h if re else kz * h * c) * r2
         vn = [v[0] - d0, v[1] - d1, v[2] - d2 - h * G0_MS2]
         pn = [r0 * h + p[0] + h * we, r1 * h + p[1] + h * wn, r2 * h + p[2]]
         return pn, vn

@@ -230,7 +230,7 @@ class Drawing:
     # --- frames, scale and key --------------------------------------------------------------
     def _grow_geo(self, lat: Any, lon: Any, *, track: bool = False) -> None:
         """Grow the map's box by these points (``track``: a sonde's track, whose points
-        before a release's run-in are framed no more once it is known: tracks._reframe)."""
+        before a release's run-in are framed no more once it is known: :meth:`_reframe`)."""
         b = GeoBox.around(np.asarray(lat), np.asarray(lon))
         if b is not None:
             self.geo_box = b.union(self.geo_box)
@@ -243,14 +243,26 @@ class Drawing:
         p = p[np.all(np.isfinite(p), axis=1)]
         if not len(p):
             return
-        lo, hi = p.min(axis=0), p.max(axis=0)
-        self.world_lo = lo if self.world_lo is None else np.minimum(self.world_lo, lo)
-        self.world_hi = hi if self.world_hi is None else np.maximum(self.world_hi, hi)
+        self.world_lo, self.world_hi = _extended(self.world_lo, self.world_hi, p)
         if not track:
-            self.world_other_lo = lo if self.world_other_lo is None else np.minimum(
-                self.world_other_lo, lo)
-            self.world_other_hi = hi if self.world_other_hi is None else np.maximum(
-                self.world_other_hi, hi)
+            self.world_other_lo, self.world_other_hi = _extended(
+                self.world_other_lo, self.world_other_hi, p)
+
+    def _reframe(self) -> None:
+        """The map's and the 3-D view's boxes again: everything but the tracks, and the
+        tracks' points that are drawn."""
+        geo, lo, hi = self.geo_other, self.world_other_lo, self.world_other_hi
+        for s in self.sondes.values():
+            for index, (_, ll, xyz) in s.segments.items():
+                hide = s.hidden.get(index, 0)
+                if hide >= len(xyz):
+                    continue
+                a = np.asarray(ll[hide:])
+                b = GeoBox.around(a[:, 0], a[:, 1])
+                if b is not None:
+                    geo = b.union(geo)
+                lo, hi = _extended(lo, hi, np.asarray(xyz[hide:]))
+        self.geo_box, self.world_lo, self.world_hi = geo, lo, hi
 
     def _draw_scale(self, ctx: Ctx) -> float | None:
         """The map's scale bar at the south-west corner of what it shows (with end ticks);
@@ -369,3 +381,12 @@ class Drawing:
 
 def _method_note(method: str) -> str:
     return f"; method {method}" if method else ""
+
+
+def _extended(lo: np.ndarray | None, hi: np.ndarray | None, p: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """The box (lo, hi: per-axis minimum and maximum, or None for none yet) grown by the
+    points ``p`` (M, 3), M >= 1."""
+    p_lo, p_hi = p.min(axis=0), p.max(axis=0)
+    return (p_lo if lo is None else np.minimum(lo, p_lo),
+            p_hi if hi is None else np.maximum(hi, p_hi))

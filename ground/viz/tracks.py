@@ -14,7 +14,6 @@ import rerun as rr
 
 from ground.viz import style
 from ground.viz.buffers import Ctx, SondeView
-from ground.viz.framing import GeoBox
 
 
 class Tracks:
@@ -22,13 +21,6 @@ class Tracks:
 
     origin: tuple[float, float, float] | None
     color_top_m: float
-    sondes: dict[str, SondeView]
-    geo_box: GeoBox | None
-    world_lo: np.ndarray | None
-    world_hi: np.ndarray | None
-    geo_other: GeoBox | None
-    world_other_lo: np.ndarray | None
-    world_other_hi: np.ndarray | None
 
     def _flush_track(self, s: SondeView) -> None:
         """Append the pending fixes to the track segments; send positions and velocities."""
@@ -83,7 +75,9 @@ class Tracks:
     def _log_segment(self, s: SondeView) -> None:
         if not s.seg_xyz or s.seg_ctx is None:
             return
-        s.segments[s.seg_index] = (list(s.seg_utc), list(s.seg_ll), list(s.seg_xyz))
+        # the open segment's own lists: they grow in place and are replaced, not cleared,
+        # when the next segment starts
+        s.segments[s.seg_index] = (s.seg_utc, s.seg_ll, s.seg_xyz)
         s.hidden[s.seg_index] = self._draw_segment(s, s.seg_index, s.seg_ctx)
 
     def _draw_segment(self, s: SondeView, index: int, ctx: Ctx) -> int:
@@ -116,23 +110,6 @@ class Tracks:
             if _hidden_points(s.segments[index][0], s.run_in_utc) != s.hidden.get(index, 0):
                 s.hidden[index] = self._draw_segment(s, index, ctx)
         self._reframe()
-
-    def _reframe(self) -> None:
-        """The map's and the 3-D view's boxes again: everything but the tracks, and the
-        tracks' points that are drawn."""
-        geo, lo, hi = self.geo_other, self.world_other_lo, self.world_other_hi
-        for s in self.sondes.values():
-            for index, (_, ll, xyz) in s.segments.items():
-                hide = s.hidden.get(index, 0)
-                if hide >= len(xyz):
-                    continue
-                a, p = np.asarray(ll[hide:]), np.asarray(xyz[hide:])
-                b = GeoBox.around(a[:, 0], a[:, 1])
-                if b is not None:
-                    geo = b.union(geo)
-                lo = p.min(axis=0) if lo is None else np.minimum(lo, p.min(axis=0))
-                hi = p.max(axis=0) if hi is None else np.maximum(hi, p.max(axis=0))
-        self.geo_box, self.world_lo, self.world_hi = geo, lo, hi
 
     def _flush_winds(self, s: SondeView) -> None:
         """Send the pending wind arrows."""

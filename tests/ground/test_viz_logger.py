@@ -670,6 +670,7 @@ def test_a_long_carry_in_the_aircraft_leaves_the_views_on_the_drop(tmp_path) -> 
     before its run-in (style.RUN_IN_S) is cleared at the latest time logged - drawn before
     it, gone after - and the views framed on what stays: the run-in, the descent, the
     predictions."""
+    from ground.viz import blueprint
     from ground.viz.framing import GeoBox, map_zoom
     from physics.geodesy import distance_m
 
@@ -696,7 +697,6 @@ def test_a_long_carry_in_the_aircraft_leaves_the_views_on_the_drop(tmp_path) -> 
     w, h = box.size_m()
     assert max(w, h) < 6_000.0, (w, h)          # the run-in (1.5 km) and the 1500 m drop's drift
     everything = GeoBox.around(np.array([f.lat_deg for f in e]), np.array([f.lon_deg for f in e]))
-    from ground.viz import blueprint
     assert plan.map_zoom >= map_zoom(everything, *blueprint.map_view_size_pt()) + 2.0
     # in the recording: every map and 3-D track segment ends either cleared or with no point
     # before the run-in; the segments of the early carry were drawn before they were cleared
@@ -714,4 +714,4 @@ def test_a_long_carry_in_the_aircraft_leaves_the_views_on_the_drop(tmp_path) -> 
             idx = int(p.rsplit("/s", 1)[1])
             utc = sv.segments[idx][0]
             assert utc[sv.hidden[idx]] >= run_in or math.isnan(utc[sv.hidden[idx]])
-    assert cleared >= 2 * 1    # map and 3-D: at least one segment of the carry each
+    assert cleared >= 2        # map and 3-D: at least one segment of the carry each
