@@ -5,6 +5,7 @@ from a hub's helpers, and their stopping."""
 from __future__ import annotations
 
 import contextlib
+import multiprocessing
 import os
 import signal
 import subprocess
@@ -19,15 +20,23 @@ DEFAULT_WEB_PORT = 9090
 DEFAULT_WEB_GRPC_PORT = 9877
 
 
-def die_with_parent(sig: int = signal.SIGTERM) -> None:
-    """In the child, before exec: ask Linux to send ``sig`` when the parent dies
-    (prctl PR_SET_PDEATHSIG; SIGKILL for a child that ignores SIGTERM); elsewhere nothing
-    (the server is stopped by close)."""
+def die_with_parent(sig: int = signal.SIGTERM, parent_pid: int | None = None) -> None:
+    """In the child (before exec, or first thing in a helper process): ask Linux to send
+    ``sig`` when the parent dies (prctl PR_SET_PDEATHSIG; SIGKILL for a child that ignores
+    SIGTERM); elsewhere nothing (the server is stopped by close).
+
+    The request only covers a parent alive when it is made: a spawned helper makes it after
+    its interpreter's start and imports (a second or more), and a parent killed in that
+    window would leave it running for ever, reparented. So with ``parent_pid`` (the parent
+    that started it) a child whose parent is no longer ``os.getppid()`` once the request is
+    made sends itself ``sig`` at once."""
     if sys.platform.startswith("linux"):
         import ctypes
 
         libc = ctypes.CDLL(None, use_errno=True)
         libc.prctl(1, sig, 0, 0, 0)      # 1 = PR_SET_PDEATHSIG
+    if parent_pid is not None and os.getppid() != parent_pid:
+        os.kill(os.getpid(), sig)
 
 
 #: What a terminal's Ctrl-C (SIGINT) and a service manager's stop (SIGTERM, ``kill --
@@ -72,14 +81,16 @@ def helper_of_the_parent(nice: int = HELPER_NICE, policy: int | None = HELPER_PO
                          ) -> None:
     """In a helper process (a hub's prediction worker, its smoothing pool), first thing:
     ignore :data:`STOP_SIGNALS` - the parent handles them and then finishes with the
-    helper's help - die with the parent (SIGKILL: SIGTERM is ignored), add ``nice`` to its
+    helper's help - die with the parent (SIGKILL: SIGTERM is ignored; at once if the
+    parent died while the helper started), add ``nice`` to its
     niceness (``os.nice``) and take the scheduling ``policy`` (:data:`HELPER_POLICY`;
     ``os.sched_setscheduler``, which needs no privilege to lower a process); where either is
     not allowed it keeps the parent's. It covers a start outside the main thread, where
     :func:`stop_signals_ignored_by_children` cannot be arranged."""
     for s in STOP_SIGNALS:
         signal.signal(s, signal.SIG_IGN)
-    die_with_parent(signal.SIGKILL)
+    parent = multiprocessing.parent_process()
+    die_with_parent(signal.SIGKILL, parent.pid if parent is not None else None)
     if nice:
         with contextlib.suppress(OSError):
             os.nice(nice)
