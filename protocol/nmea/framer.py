@@ -30,9 +30,11 @@ RTK GGA has up to 92 characters (``tests/data/gpsd/nmea-rtk.log``), a MediaTek `
 (``mtk-3301.log``), and gpsd accepts both - so the default :data:`DEFAULT_MAX_LINE` is 256.
 Pass ``max_line=NMEA0183_MAX_LINE`` to be strict.
 
-The scan is vectorised with numpy over each chunk (``$`` and terminator positions, per-line
+The scan is vectorised with numpy over a long chunk (``$`` and terminator positions, per-line
 XOR by ``bitwise_xor.reduceat``), so the cost per sentence is a few hundred nanoseconds when
-data arrive in blocks; a chunk with no ``$`` or line end is handled without numpy.
+data arrive in blocks; a short one (a datagram, a UART read: up to
+:data:`SMALL_SCAN_BYTES`) is scanned line by line in Python, where numpy's fixed cost per
+chunk would be ten times the work; a chunk with no ``$`` or line end is only counted.
 """
 
 from __future__ import annotations
@@ -58,6 +60,16 @@ for _i, _c in enumerate(b"abcdef"):
     _HEX[_c] = 10 + _i
 _HEX.setflags(write=False)
 del _i, _c
+#: The same table as a tuple, for the line-by-line scan.
+_HEX_OF: tuple[int, ...] = tuple(int(v) for v in _HEX)
+#: Printable ASCII, 0x20-0x7E (what a line may hold).
+_PRINTABLE = bytes(range(0x20, 0x7F))
+#: Buffers up to this many bytes are scanned line by line in Python, longer ones vectorised:
+#: numpy's fixed cost (about 40 array operations a chunk, 80-90 us) is that of the Python
+#: scan of about 1.5 KB (measured on a 2-CPU host: a 134-byte GGA + RMC datagram 11 us by
+#: line against 86 us vectorised, 2144 bytes 125 against 91 us; ``benchmarks/bench_nmea.py
+#: --block 134`` times a whole decode so fed).
+SMALL_SCAN_BYTES = 1024
 
 
 @dataclass(slots=True)
@@ -125,6 +137,81 @@ class NmeaFramer:
         return lines
 
     def _scan(self, buf: bytes, final: bool) -> list[str]:
+        """The complete sentences of ``buf`` (the pending line first, then what came);
+        ``final``: the stream ends with it. Short buffers - a datagram, a UART read - are
+        scanned line by line in Python (:meth:`_scan_lines`), longer ones vectorised
+        (:meth:`_scan_blocks`): the same rules, lines and counters
+        (tests/protocol/test_nmea_framer.py)."""
+        if len(buf) <= SMALL_SCAN_BYTES:
+            return self._scan_lines(buf, final)
+        return self._scan_blocks(buf, final)
+
+    def _scan_lines(self, buf: bytes, final: bool) -> list[str]:
+        c = self.counters
+        rejects = c.rejects
+        n = len(buf)
+        starts = []
+        i = buf.find(b"$")
+        while i >= 0:
+            starts.append(i)
+            i = buf.find(b"$", i + 1)
+        if not starts:
+            self._buf = b""
+            c.garbage_bytes += n - buf.count(b"\r") - buf.count(b"\n")
+            return []
+        ends = []
+        for a in starts:
+            cr, lf = buf.find(b"\r", a), buf.find(b"\n", a)
+            ends.append(n if cr < 0 and lf < 0 else (lf if cr < 0 else cr if lf < 0
+                                                     else min(cr, lf)))
+        pending = ends[-1] == n
+        if pending and not final:
+            consumed_end = starts[-1]
+            cand = len(starts) - 1
+        else:
+            consumed_end = n
+            cand = len(starts)
+        head = buf[:consumed_end]
+        garbage = consumed_end - head.count(b"\r") - head.count(b"\n")
+        lines = []
+        for k in range(cand):
+            a, e = starts[k], ends[k]
+            nxt = starts[k + 1] if k + 1 < len(starts) else n
+            garbage -= min(e, nxt) - a
+            if e > nxt:
+                rejects["truncated"] += 1
+                continue
+            line = buf[a:e]
+            reason = ""
+            if b"\0" in line:
+                reason = "nul"
+            elif line.translate(None, _PRINTABLE):
+                reason = "non_ascii"
+            elif e - a > self.max_line:
+                reason = "overlong"
+            else:
+                stars = line.count(b"*")
+                if stars == 0:
+                    reason = "no_checksum"
+                elif stars > 1 or e - a < 5 or line[-3] != _STAR \
+                        or _HEX_OF[line[-2]] > 15 or _HEX_OF[line[-1]] > 15:
+                    reason = "malformed"
+                else:
+                    x = 0
+                    for b in line[1:-3]:
+                        x ^= b
+                    if x != _HEX_OF[line[-2]] * 16 + _HEX_OF[line[-1]]:
+                        reason = "bad_checksum"
+            if reason:
+                rejects[reason] += 1
+            else:
+                lines.append(line.decode("latin-1"))
+        c.garbage_bytes += garbage
+        self._set_tail(buf, pending, final, consumed_end)
+        c.sentences += len(lines)
+        return lines
+
+    def _scan_blocks(self, buf: bytes, final: bool) -> list[str]:
         c = self.counters
         rejects = c.rejects
         arr = np.frombuffer(buf, dtype=np.uint8)

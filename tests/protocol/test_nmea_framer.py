@@ -191,3 +191,27 @@ def test_chunking_never_changes_the_result(pieces: list[bytes], cuts: list[int])
     got += fr.flush()
     assert got == expected
     assert fr.counters == one.counters
+
+
+# Pieces of NMEA and of what breaks it: every rule of the module docstring gets inputs.
+_PIECES = st.one_of(
+    st.sampled_from([GGA, RMC, LONG_GGA, "$", "*", "\r", "\n", "\r\n", "*4", "*ZZ", "*6a",
+                     ",", "\x00", "\xff", "\x7f", "\x1f", "$GP*00", "$*00", "$A*41"]),
+    st.text(alphabet="$*,.0123456789ABCDEFGPabcdef\r\n\x00\xff ", max_size=12),
+    st.builds(lambda body: sentence(body), st.text(alphabet="GPAB,.019", max_size=90)),
+)
+
+
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(_PIECES, max_size=40), st.booleans(), st.sampled_from([6, 12, 80, 256]),
+       st.binary(max_size=8))
+def test_the_line_scan_and_the_vectorised_scan_agree(pieces: list[str], final: bool,
+                                                     max_line: int, tail: bytes) -> None:
+    # the two scans of NmeaFramer._scan (short buffers in Python, long ones with numpy) on
+    # the same bytes: the same sentences, counters and pending line, whatever the bytes
+    buf = "".join(pieces).encode("latin-1") + tail
+    a, b = NmeaFramer(max_line), NmeaFramer(max_line)
+    out_a = a._scan_lines(buf, final)
+    out_b = b._scan_blocks(buf, final)
+    assert out_a == out_b
+    assert a.counters == b.counters and a._buf == b._buf
