@@ -263,8 +263,8 @@ def test_start_on_stdin_closed_without_a_line_flies_nothing(tmp_path: Path) -> N
 
 def test_a_slow_set_up_does_not_unpace_the_flight(tmp_path: Path, monkeypatch) -> None:
     """On a paced clock the firmware's time 0 is when its loop starts. The set-up before
-    it imports scipy.signal for the receiver's error processes (0.65 s on a quiet machine,
-    13 s measured on the loaded 2-core one): counted as flight time, the firmware ran that
+    it computes the receiver's whole run (when it imported scipy.signal for that: 0.65 s on a
+    quiet machine, 13 s measured on the loaded 2-core one): counted as flight time, the firmware ran that
     much of the flight unpaced at once, a burst that overflowed the pty's transmit queue and
     the UDP receive buffer in the two loopback tests above. Here a set-up longer than the
     whole flight at this speed: the bytes still leave paced, over the flight time / speed."""
@@ -305,3 +305,27 @@ def test_a_slow_set_up_does_not_unpace_the_flight(tmp_path: Path, monkeypatch) -
     assert run.end == "landed" and 60 < run.sim_time_s < set_up_s * speed
     nmea = (tmp_path / "down.nmea").read_bytes()
     assert len(epochs_of(decode(nmea, "nmea"))) >= 0.8 * run.sim_time_s * sc.receiver.rate_hz
+
+
+def test_a_whole_sonde_run_imports_no_scipy(tmp_path: Path) -> None:
+    # every start of `chutewind sonde` (and of fly's sonde) paid 1.2-2.4 s importing
+    # scipy.signal (scipy 1.17) for one recursion (firmware_sim.receiver._ar1): a fresh
+    # interpreter flies a whole short descent into a file and lists the scipy it loaded
+    out = tmp_path / "down.nmea"
+    code = (
+        "import sys\n"
+        "from firmware_sim.sonde import run_sonde\n"
+        "from protocol.clock import VirtualClock\n"
+        "from protocol.links import open_link\n"
+        "from tests.support.firmware import make_scenario\n"
+        "sc = make_scenario('c9_10k', release={'alt_agl_ft': 1000.0, 'delay_s': 5.0})\n"
+        "clock = VirtualClock()\n"
+        f"link = open_link({str(out)!r}, clock=clock)\n"
+        "run_sonde(sc, link, clock=clock)\n"
+        "link.close()\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] == 'scipy'))\n")
+    p = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True,
+                       timeout=120, env=dict(os.environ, PYTHONPATH=str(REPO)))
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert p.stdout.strip() == "[]", p.stdout
+    assert len(NmeaDecoder().feed(out.read_bytes())) > 100
