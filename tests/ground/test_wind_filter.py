@@ -336,3 +336,32 @@ def test_the_wind_process_noise_is_the_shear_spectrum_seen_in_descent():
     assert p1[2][3] == pytest.approx(wa + aa * gap + q * gap**2 / 2, rel=0.02)
     assert p1[2][2] == pytest.approx(ww + 2 * wa * gap + aa * gap**2 + q * gap**3 / 3
                                      + cfg.wind_psd * gap, rel=0.02)
+
+
+@pytest.mark.parametrize("wind_psd", [1e-4, 3e-3])
+def test_white_wind_change_adds_wind_psd_each_second(wind_psd: float):
+    # The same covariance block with the shear spectrum off (shear_psd = 0: q = 0): over a
+    # gap of T s without horizontal measurements the wind's variance grows by exactly
+    # 2 P_wa T + P_aa T^2 + wind_psd T (Bar-Shalom, Li & Kirubarajan 2001, sec. 6.2.2, the
+    # white-noise-acceleration model plus a white wind change), and the rest of the block by
+    # P_aa T and nothing. In descent the wind_psd term is 1e-3 of the variance the shear
+    # adds (the test above, which a wrong wind_psd passes): here alone, to 1e-6 (a 0.1 %
+    # change of the term fails it).
+    rel, t, pos, vel = _flight(10000, "shear")
+    cfg = dataclasses.replace(FilterConfig(), shear_psd=0.0, wind_psd=wind_psd)
+    f = WindFilter(DEFAULT_SONDE, cfg)
+    rng = np.random.default_rng(5)
+    for i in range(0, 2000, 10):
+        f.update(float(t[i]), pos[i, 0] + rng.normal(0, 0.5), pos[i, 1] + rng.normal(0, 0.5),
+                 pos[i, 2] + rng.normal(0, 0.5), vel[i, 0] + rng.normal(0, 0.1),
+                 vel[i, 1] + rng.normal(0, 0.1))
+    _, _, p0, _, _ = f.moments()
+    gap = 10.0
+    t1 = float(t[1990]) + gap
+    f.update(t1, alt_msl_m=float(np.interp(t1, t, pos[:, 2])))   # altitude only
+    _, _, p1, _, _ = f.moments()
+    ww, wa, aa = p0[2][2], p0[2][3], p0[3][3]
+    assert p1[3][3] == pytest.approx(aa, rel=1e-12)
+    assert p1[2][3] == pytest.approx(wa + aa * gap, rel=1e-9)
+    assert p1[2][2] - (ww + 2 * wa * gap + aa * gap**2) == pytest.approx(wind_psd * gap,
+                                                                         rel=1e-6)
