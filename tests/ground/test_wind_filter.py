@@ -305,6 +305,24 @@ def test_the_drag_rate_is_seed_eq1_in_the_standard_atmosphere():
     assert len(low) > 10 and np.median(low) == pytest.approx(3.72, rel=0.04)
 
 
+def _through_a_gap(cfg: FilterConfig, t: np.ndarray, pos: np.ndarray, vel: np.ndarray,
+                   gap_s: float) -> tuple[WindFilter, list, list, float]:
+    """A filter fed the first 200 s of a flight at 1 Hz (truth + GPS-like noise), then one
+    altitude ``gap_s`` later: (the filter, its horizontal covariance before and after the
+    gap, the time after it)."""
+    f = WindFilter(DEFAULT_SONDE, cfg)
+    rng = np.random.default_rng(5)
+    for i in range(0, 2000, 10):
+        f.update(float(t[i]), pos[i, 0] + rng.normal(0, 0.5), pos[i, 1] + rng.normal(0, 0.5),
+                 pos[i, 2] + rng.normal(0, 0.5), vel[i, 0] + rng.normal(0, 0.1),
+                 vel[i, 1] + rng.normal(0, 0.1))
+    _, _, p0, _, _ = f.moments()
+    t1 = float(t[1990]) + gap_s
+    f.update(t1, alt_msl_m=float(np.interp(t1, t, pos[:, 2])))   # altitude only
+    _, _, p1, _, _ = f.moments()
+    return f, p0, p1, t1
+
+
 def test_the_wind_process_noise_is_the_shear_spectrum_seen_in_descent():
     # Module docstring: the wind is an integrated random walk, [w, a = dw/dt] with d2w/dt2
     # white of density q = shear_psd |vz|^3 (a shear spectrum in altitude seen by a sonde
@@ -315,17 +333,8 @@ def test_the_wind_process_noise_is_the_shear_spectrum_seen_in_descent():
     # do not involve the sonde's position or velocity, so this holds whatever the drag.)
     rel, t, pos, vel = _flight(10000, "shear")
     cfg = FilterConfig()
-    f = WindFilter(DEFAULT_SONDE, cfg)
-    rng = np.random.default_rng(5)
-    for i in range(0, 2000, 10):                        # 1 Hz truth + GPS-like noise
-        f.update(float(t[i]), pos[i, 0] + rng.normal(0, 0.5), pos[i, 1] + rng.normal(0, 0.5),
-                 pos[i, 2] + rng.normal(0, 0.5), vel[i, 0] + rng.normal(0, 0.1),
-                 vel[i, 1] + rng.normal(0, 0.1))
-    _, _, p0, _, _ = f.moments()
     gap = 10.0
-    t1 = float(t[1990]) + gap
-    f.update(t1, alt_msl_m=float(np.interp(t1, t, pos[:, 2])))   # altitude only
-    _, _, p1, _, _ = f.moments()
+    f, p0, p1, t1 = _through_a_gap(cfg, t, pos, vel, gap)
     assert f.counters["gaps"] == 1
     # the filter predicts through the gap at the steady descent rate: the truth's, 7.2 m/s
     # (its estimate before the gap, 6.9 m/s, still lags the data); q = 1.1e-3 m^2/s^5
@@ -349,17 +358,8 @@ def test_white_wind_change_adds_wind_psd_each_second(wind_psd: float):
     # change of the term fails it).
     rel, t, pos, vel = _flight(10000, "shear")
     cfg = dataclasses.replace(FilterConfig(), shear_psd=0.0, wind_psd=wind_psd)
-    f = WindFilter(DEFAULT_SONDE, cfg)
-    rng = np.random.default_rng(5)
-    for i in range(0, 2000, 10):
-        f.update(float(t[i]), pos[i, 0] + rng.normal(0, 0.5), pos[i, 1] + rng.normal(0, 0.5),
-                 pos[i, 2] + rng.normal(0, 0.5), vel[i, 0] + rng.normal(0, 0.1),
-                 vel[i, 1] + rng.normal(0, 0.1))
-    _, _, p0, _, _ = f.moments()
     gap = 10.0
-    t1 = float(t[1990]) + gap
-    f.update(t1, alt_msl_m=float(np.interp(t1, t, pos[:, 2])))   # altitude only
-    _, _, p1, _, _ = f.moments()
+    _, p0, p1, _ = _through_a_gap(cfg, t, pos, vel, gap)
     ww, wa, aa = p0[2][2], p0[2][3], p0[3][3]
     assert p1[3][3] == pytest.approx(aa, rel=1e-12)
     assert p1[2][3] == pytest.approx(wa + aa * gap, rel=1e-9)
