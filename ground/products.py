@@ -373,7 +373,8 @@ def warnings_for(station: Station) -> list[str]:
             out.append(f"{sid}: no position fix")
             continue
         if c["fixes"] == c["fixes_2d"]:
-            out.append(f"{sid}: only 2-D fixes (no altitude): no release, no winds")
+            out.append(f"{sid}: only 2-D fixes (no altitude): no release or landing seen, "
+                       "no winds")
         if tr.release is None:
             out.append(f"{sid}: never released (no descent seen in {c['fixes']} fixes): "
                        "no wind profile")
@@ -399,6 +400,8 @@ def warnings_for(station: Station) -> list[str]:
                 if g is not None:
                     where += f" ({alt - g:.0f} m above ground)"
             out.append(f"{sid}: never landed (no landing seen in the data{where})")
+        elif tr.landing is not None and tr.landing.detected_by == "reported":
+            out.append(f"{sid}: landing not seen in the data; taken from the sonde's report")
         rej = c["rejected"]
         if rej and rej > 0.05 * c["received"]:
             reasons = ", ".join(f"{k} {v}" for k, v in tr.snapshot()["rejected_by_reason"].items())

@@ -377,7 +377,8 @@ class Station:
                 self._reexamine(s, out, rx)
             if tr.release is None and tr.use_reported_release():
                 self._start_filter(s, out, rx)
-            if (tr.release is not None and tr.landing is None and tr.finish()) or (
+            if (tr.release is not None and tr.landing is None
+                    and (tr.finish() or tr.use_reported_landing())) or (
                     tr.landing is not None and s.smoothed is None and s.smoothing is None):
                 self._landed(s, out, rx)
             elif tr.release is not None and s.smoothed is None and s.smoothing is None:
@@ -464,6 +465,14 @@ class Station:
             return
         if tr.landing is not None and not d.landed:
             return  # on the ground: the drag law no longer holds
+        if e.alt_msl_m is None and tr.reported_landing is not None \
+                and t - tr.reported_landing.t_s > self.report_grace_s \
+                and tr.use_reported_landing():
+            # 2-D fixes: the data cannot show the landing (its rules need altitudes)
+            log.warning("sonde %s: landing taken from its report (not seen in the data)",
+                        s.id)
+            self._landed(s, out, rx)
+            return
         if d.landed:
             self._landed(s, out, rx)
             return

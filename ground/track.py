@@ -430,6 +430,17 @@ class Track:
             return True
         return False
 
+    def use_reported_landing(self) -> bool:
+        """Adopt the sonde's reported landing when the data showed none after the release
+        (True if adopted): the position of the fix before the report, its altitude if it
+        had one."""
+        rep = self.reported_landing
+        if self.release is None or self.landing is not None or rep is None \
+                or rep.t_s < self.release.t_s:
+            return False
+        self.landing = Moment(*self._moment_fields(rep), detected_by="reported")
+        return True
+
     def finish(self) -> bool:
         """End of the data: declare a landing the data imply (module docstring). True if a
         landing was declared now."""

@@ -25,6 +25,7 @@ from ground.wind.evaluate import (
     rms_vector_error,
     truth_profile,
 )
+from physics.geodesy import distance_m
 from physics.wind import LinearShear
 from protocol.links.base import Chunk
 
@@ -288,6 +289,67 @@ def test_reported_release_adopted_when_the_data_cannot_show_it(flight1) -> None:
     assert s.track.release.t_s == pytest.approx(flight1.release_utc_s)
     w = build_summary(st)["warnings"]
     assert any("only 2-D fixes" in x for x in w)
+
+
+def _rmc_only_with_reports(flight) -> list[Chunk]:
+    """The flight as a 2-D sonde prints it (RMC only, no altitude), with its release and
+    landing events ($PCWE) at their epochs (the landing's: the first on the ground)."""
+    from protocol.nmea import encode_epoch, encode_event
+    from protocol.telemetry import SondeEvent
+
+    land = min(e.time_utc_s for e in flight.epochs if e.time_utc_s >= flight.landing_utc_s)
+    chunks = []
+    for e in flight.epochs:
+        data = b"".join(encode_epoch(e, ("RMC",)))
+        for kind, when in (("release", flight.release_utc_s), ("landing", land)):
+            if e.time_utc_s == when:
+                data += encode_event(SondeEvent("", kind, kind, e.time_utc_s))
+        chunks.append(Chunk(data, e.time_utc_s, ""))
+    return chunks
+
+
+def _true_landing_deg(flight) -> tuple[float, float]:
+    plan = flight.plan
+    e, n = flight.pos_m[-1, 0], flight.pos_m[-1, 1]      # on the ground: the impact point
+    lat, lon, _ = pymap3d.enu2geodetic(e, n, 0.0, plan.ref_lat_deg, plan.ref_lon_deg, 0.0)
+    return float(lat), float(lon)
+
+
+def test_reported_landing_adopted_at_the_end_when_the_data_cannot_show_it(flight1) -> None:
+    # 2-D fixes only: the landing rules need altitudes, so the sonde's own landing event is
+    # taken at the end of the data (here 19 s of fixes after it, inside the grace period):
+    # where and when the sonde landed, to a GPS fix and an epoch (1 Hz)
+    st = run(_rmc_only_with_reports(flight1), ground_msl_m=0.0)
+    land = st.sondes["nmea"].track.landing
+    assert land is not None and land.detected_by == "reported"
+    assert land.time_utc_s == pytest.approx(flight1.landing_utc_s, abs=1.0)
+    lat, lon = _true_landing_deg(flight1)
+    assert distance_m(land.lat_deg, land.lon_deg, lat, lon) < 15.0
+    doc = build_summary(st)
+    assert doc["sondes"][0]["landed"]["detected_by"] == "reported"
+    assert "sonde nmea: landing not seen in the data; taken from the sonde's report" \
+        in doc["warnings"]
+    assert not any("never landed" in w for w in doc["warnings"])
+
+
+def test_reported_landing_adopted_live_after_the_grace_period() -> None:
+    # ... and live, once its fixes go on past the grace period (report_grace_s, 20 s) without
+    # a landing the data can show: the LANDING update comes before the end of the data
+    from ground.station import UpdateKind
+
+    fl = fly(FlightPlan(release_alt_msl_m=1500.0, rate_hz=1.0, on_ground_s=60.0), SHEAR,
+             rng=np.random.default_rng(23))
+    st = Station(ground_msl_m=0.0)
+    seen: list = []
+    st.subscribe(seen.append)
+    for c in _rmc_only_with_reports(fl):
+        st.feed(c)
+    live = [u for u in seen if u.kind == UpdateKind.LANDING]
+    assert len(live) == 1 and live[0].reason == "reported"
+    assert live[0].time_utc_s == pytest.approx(fl.landing_utc_s, abs=1.0)
+    st.finish()
+    assert st.sondes["nmea"].track.landing.detected_by == "reported"
+    assert len([u for u in seen if u.kind == UpdateKind.LANDING]) == 1
 
 
 def test_a_summary_while_the_sonde_reports_a_release_the_data_do_not_show_yet(flight1
