@@ -456,17 +456,14 @@ class Station:
                 s.buffer.popleft()
             if d.released:
                 self._start_filter(s, out, rx)
-            elif tr.reported_release is not None \
-                    and t - tr.reported_release.t_s > self.report_grace_s \
-                    and tr.use_reported_release():
+            elif self._overdue(tr.reported_release, t) and tr.use_reported_release():
                 log.warning("sonde %s: release taken from its report (not seen in the data)",
                             s.id)
                 self._start_filter(s, out, rx)
             return
         if tr.landing is not None and not d.landed:
             return  # on the ground: the drag law no longer holds
-        if e.alt_msl_m is None and tr.reported_landing is not None \
-                and t - tr.reported_landing.t_s > self.report_grace_s \
+        if e.alt_msl_m is None and self._overdue(tr.reported_landing, t) \
                 and tr.use_reported_landing():
             # 2-D fixes: the data cannot show the landing (its rules need altitudes)
             log.warning("sonde %s: landing taken from its report (not seen in the data)",
@@ -480,6 +477,11 @@ class Station:
             s.waiting.append((t, e, rx, True))   # behind the release's backlog
             return
         self._filter_epoch(s, t, e, rx, out)
+
+    def _overdue(self, report: Moment | None, t: float) -> bool:
+        """A sonde's report (of its release or landing) the data have not confirmed within
+        ``report_grace_s`` of it, at the track time ``t`` (s)."""
+        return report is not None and t - report.t_s > self.report_grace_s
 
     def _start_filter(self, s: SondeState, out: list[Update], rx: float) -> None:
         tr = s.track
