@@ -5,7 +5,6 @@ from a hub's helpers, and their stopping."""
 from __future__ import annotations
 
 import contextlib
-import multiprocessing
 import os
 import signal
 import subprocess
@@ -89,6 +88,8 @@ def helper_of_the_parent(nice: int = HELPER_NICE, policy: int | None = HELPER_PO
     :func:`stop_signals_ignored_by_children` cannot be arranged."""
     for s in STOP_SIGNALS:
         signal.signal(s, signal.SIG_IGN)
+    import multiprocessing  # loaded already in a helper; 15 ms for the module's other users
+
     parent = multiprocessing.parent_process()
     die_with_parent(signal.SIGKILL, parent.pid if parent is not None else None)
     if nice:
